@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Install the reference LCM implementation for the interop tests of ground/lcm:
+# a Python venv in .venv with the PyPI package `lcm` (Python bindings plus liblcm, lcm-gen,
+# lcm-logger, lcm-logplayer). Idempotent: when the venv already has it, this only checks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+LCM_VERSION="${LCM_VERSION:-1.5.3}"
+VENV=.venv
+
+have_ref() {
+    [ -x "$VENV/bin/python" ] &&
+        "$VENV/bin/python" -c 'import lcm' >/dev/null 2>&1 &&
+        [ -x "$VENV/bin/lcm-gen" ] && [ -x "$VENV/bin/lcm-logger" ] && [ -x "$VENV/bin/lcm-logplayer" ]
+}
+
+if have_ref; then
+    echo "setup-interop: reference LCM present in $VENV ($("$VENV/bin/python" -c 'import importlib.metadata as m; print(m.version("lcm"))'))"
+    exit 0
+fi
+
+if ! python3 -m venv --help >/dev/null 2>&1 || ! python3 -c 'import ensurepip' >/dev/null 2>&1; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv
+fi
+[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "lcm==$LCM_VERSION"
+
+if ! have_ref; then
+    echo "setup-interop: the lcm package installed but lcm-gen / lcm-logger / lcm-logplayer are missing from $VENV/bin" >&2
+    ls "$VENV/bin" >&2
+    exit 1
+fi
+echo "setup-interop: installed reference LCM $LCM_VERSION into $VENV"
