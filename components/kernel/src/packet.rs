@@ -1,0 +1,213 @@
+//! The packets that cross the ground link: commands up; responses, events and telemetry
+//! down. Each is postcard-encoded behind a header (version, packet type, sequence number,
+//! time) and followed by a CRC32. Decoding any byte string yields a packet or a typed
+//! [`PacketError`]; it never panics.
+
+use crate::bus::{CmdResponse, EventRecord};
+use crate::time::Time;
+use crate::value::Value;
+use serde::{Deserialize, Serialize};
+
+/// The packet format's version.
+pub const VERSION: u8 = 1;
+/// The largest encoded packet, CRC included.
+pub const MAX_PACKET: usize = 512;
+/// The most argument bytes a command carries.
+pub const MAX_CMD_ARGS: usize = 64;
+/// The most channel values in one telemetry packet.
+pub const MAX_TLM_ENTRIES: usize = 24;
+
+const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// The type of a packet, in its header.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum PacketKind {
+    /// A command (uplink).
+    Command = 1,
+    /// A command response (downlink).
+    Response = 2,
+    /// An event (downlink).
+    Event = 3,
+    /// Telemetry values (downlink).
+    Telemetry = 4,
+}
+
+/// The header in front of every packet.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Format version ([`VERSION`]).
+    pub version: u8,
+    /// What the body is.
+    pub kind: PacketKind,
+    /// The sender's packet sequence number.
+    pub seq: u32,
+    /// When the packet was made.
+    pub time: Time,
+}
+
+/// A command on its way to the dispatcher.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CommandPacket {
+    /// Global opcode (instance base id + local opcode).
+    pub opcode: u32,
+    /// The sender's command sequence number, echoed in the response.
+    pub seq: u32,
+    /// The postcard-encoded arguments.
+    pub args: heapless::Vec<u8, MAX_CMD_ARGS>,
+}
+
+impl CommandPacket {
+    /// A command with raw argument bytes; `None` if they are too long.
+    pub fn new(opcode: u32, seq: u32, args: &[u8]) -> Option<Self> {
+        Some(Self {
+            opcode,
+            seq,
+            args: heapless::Vec::from_slice(args).ok()?,
+        })
+    }
+}
+
+/// One channel's value in a telemetry packet.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TlmEntry {
+    /// Global channel id.
+    pub id: u32,
+    /// When the value was written.
+    pub time: Time,
+    /// The value.
+    pub value: Value,
+}
+
+/// A packet of telemetry values.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct TlmPacket {
+    /// The values.
+    pub entries: heapless::Vec<TlmEntry, MAX_TLM_ENTRIES>,
+}
+
+/// A packet's body.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Body {
+    /// A command.
+    Command(CommandPacket),
+    /// A command response.
+    Response(CmdResponse),
+    /// An event.
+    Event(EventRecord),
+    /// Telemetry values.
+    Telemetry(TlmPacket),
+}
+
+impl Body {
+    /// The header kind of this body.
+    pub fn kind(&self) -> PacketKind {
+        match self {
+            Self::Command(_) => PacketKind::Command,
+            Self::Response(_) => PacketKind::Response,
+            Self::Event(_) => PacketKind::Event,
+            Self::Telemetry(_) => PacketKind::Telemetry,
+        }
+    }
+}
+
+/// A whole packet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Packet {
+    /// The header.
+    pub header: Header,
+    /// The body.
+    pub body: Body,
+}
+
+/// Why bytes are not a packet.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PacketError {
+    /// Fewer bytes than a CRC.
+    TooShort,
+    /// More bytes than [`MAX_PACKET`].
+    TooLong,
+    /// The CRC does not match the bytes.
+    BadCrc,
+    /// The header names another format version.
+    BadVersion(u8),
+    /// The bytes do not decode as a packet.
+    Format,
+    /// The header's kind disagrees with the body.
+    KindMismatch,
+    /// The output buffer is too small.
+    BufferFull,
+}
+
+impl core::fmt::Display for PacketError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::TooShort => write!(f, "packet shorter than its CRC"),
+            Self::TooLong => write!(f, "packet longer than {MAX_PACKET} bytes"),
+            Self::BadCrc => write!(f, "CRC mismatch"),
+            Self::BadVersion(v) => write!(f, "unknown packet version {v}"),
+            Self::Format => write!(f, "malformed packet body"),
+            Self::KindMismatch => write!(f, "header kind disagrees with body"),
+            Self::BufferFull => write!(f, "output buffer too small"),
+        }
+    }
+}
+
+impl Packet {
+    /// A packet with a header made for `body`.
+    pub fn new(seq: u32, time: Time, body: Body) -> Self {
+        Self {
+            header: Header {
+                version: VERSION,
+                kind: body.kind(),
+                seq,
+                time,
+            },
+            body,
+        }
+    }
+
+    /// Encodes into `buf`; returns the number of bytes written (CRC included).
+    pub fn encode(&self, buf: &mut [u8]) -> Result<usize, PacketError> {
+        let n = postcard::to_slice(self, buf)
+            .map_err(|_| PacketError::BufferFull)?
+            .len();
+        let crc = CRC.checksum(&buf[..n]).to_le_bytes();
+        let end = n + 4;
+        if end > MAX_PACKET {
+            return Err(PacketError::TooLong);
+        }
+        buf.get_mut(n..end)
+            .ok_or(PacketError::BufferFull)?
+            .copy_from_slice(&crc);
+        Ok(end)
+    }
+
+    /// Decodes one packet from exactly `bytes`.
+    pub fn decode(bytes: &[u8]) -> Result<Self, PacketError> {
+        if bytes.len() > MAX_PACKET {
+            return Err(PacketError::TooLong);
+        }
+        let split = bytes.len().checked_sub(4).ok_or(PacketError::TooShort)?;
+        let (data, crc) = bytes.split_at(split);
+        let want = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
+        if CRC.checksum(data) != want {
+            return Err(PacketError::BadCrc);
+        }
+        // The version is the first byte (postcard encodes a u8 as itself).
+        match data.first() {
+            Some(&VERSION) => {}
+            Some(&v) => return Err(PacketError::BadVersion(v)),
+            None => return Err(PacketError::Format),
+        }
+        let (p, rest) =
+            postcard::take_from_bytes::<Packet>(data).map_err(|_| PacketError::Format)?;
+        if !rest.is_empty() {
+            return Err(PacketError::Format);
+        }
+        if p.header.kind != p.body.kind() {
+            return Err(PacketError::KindMismatch);
+        }
+        Ok(p)
+    }
+}

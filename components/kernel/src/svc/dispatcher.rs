@@ -1,0 +1,172 @@
+//! The command dispatcher: takes commands from the ground and the sequencer, has the
+//! topology run each on the instance that owns its opcode, tracks it until its response,
+//! and returns the response on the port the command came in on.
+
+use crate::bus::CmdResponse;
+use crate::component::{AsyncPort, CmdReply, CmdToken, Component, ComponentKind, Ctx, PortNum};
+use crate::defs::{CmdStatus, NoParams};
+use crate::packet::CommandPacket;
+use crate::svc::DispatchService;
+
+/// The most commands in flight (dispatched, response not yet seen).
+pub const MAX_PENDING: usize = 32;
+/// Capacity of the dispatcher's command queue.
+pub const QUEUE_DEPTH: usize = 16;
+
+crate::commands! {
+    /// Commands of the dispatcher.
+    pub enum DispatcherCmd {
+        /// Does nothing; answers OK (a link check).
+        Noop = 0x00 {},
+    }
+}
+
+crate::events! {
+    /// Events of the dispatcher.
+    pub enum DispatcherEvent {
+        /// A command was dispatched.
+        Dispatched = 0x00 { opcode: u32, seq: u32, port: u32 } Command "opcode {} (seq {}) dispatched from port {}",
+        /// A command completed.
+        Completed = 0x01 { opcode: u32, seq: u32 } Command "opcode {} (seq {}) completed",
+        /// A command failed.
+        Failed = 0x02 { opcode: u32, seq: u32, status: u8 } WarningLo "opcode {} (seq {}) failed with status {}",
+        /// No instance owns an opcode.
+        InvalidOpcode = 0x03 { opcode: u32 } WarningLo "invalid opcode {}",
+        /// The command queue was full and a command was refused.
+        QueueFull = 0x04 { dropped: u32 } WarningHi "command queue full ({} dropped so far)" throttle 10,
+    }
+}
+
+crate::telemetry! {
+    /// Channels of the dispatcher.
+    pub enum DispatcherTlm {
+        /// Commands dispatched.
+        Dispatched = 0x00: u32 [on_change],
+        /// Commands that ended in an error.
+        Errors = 0x01: u32 [on_change],
+        /// Commands refused because the queue was full.
+        Refused = 0x02: u32 [on_change],
+    }
+}
+
+/// Output ports of the dispatcher.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DispatcherOut {
+    /// The response to a command, on the port it came in on.
+    Status(PortNum, CmdResponse),
+}
+
+/// The command dispatcher.
+#[derive(Debug, Default)]
+pub struct Dispatcher {
+    /// Commands waiting to be dispatched, with their input port (async input).
+    pub cmd_in: AsyncPort<CommandPacket, QUEUE_DEPTH>,
+    pending: heapless::Vec<(u32, u32, PortNum), MAX_PENDING>,
+    dispatched: u32,
+    errors: u32,
+    refused: u32,
+    reported_refused: u32,
+}
+
+impl Dispatcher {
+    /// A dispatcher with nothing queued.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Component for Dispatcher {
+    const KIND: ComponentKind = ComponentKind::Queued;
+    type Out = DispatcherOut;
+    type Cmd = DispatcherCmd;
+    type Event = DispatcherEvent;
+    type Tlm = DispatcherTlm;
+    type Param = NoParams;
+
+    fn command(&mut self, _ctx: &mut Ctx<'_, Self>, cmd: DispatcherCmd, _t: CmdToken) -> CmdReply {
+        match cmd {
+            DispatcherCmd::Noop {} => CmdReply::Done(CmdStatus::Ok),
+        }
+    }
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        let refused = self.refused.saturating_add(self.cmd_in.dropped());
+        if refused != self.reported_refused {
+            ctx.event(DispatcherEvent::QueueFull { dropped: refused });
+            self.reported_refused = refused;
+        }
+        ctx.tlm(DispatcherTlm::Dispatched(self.dispatched));
+        ctx.tlm(DispatcherTlm::Errors(self.errors));
+        ctx.tlm(DispatcherTlm::Refused(refused));
+    }
+}
+
+impl DispatchService for Dispatcher {
+    fn accept(&mut self, port: PortNum, cmd: CommandPacket) -> bool {
+        let ok = self.cmd_in.push((port, cmd));
+        if !ok {
+            self.refused = self.refused.saturating_add(1);
+        }
+        ok
+    }
+
+    fn next(&mut self) -> Option<(PortNum, CommandPacket)> {
+        if self.pending.is_full() {
+            return None;
+        }
+        self.cmd_in.pop()
+    }
+
+    fn dispatched(
+        &mut self,
+        ctx: &mut Ctx<'_, Self>,
+        port: PortNum,
+        cmd: &CommandPacket,
+        found: bool,
+    ) {
+        self.dispatched = self.dispatched.saturating_add(1);
+        // `next` only hands out a command when there is room, so this push succeeds.
+        let _ = self.pending.push((cmd.opcode, cmd.seq, port));
+        let port32 = u32::try_from(port).unwrap_or(u32::MAX);
+        ctx.event(DispatcherEvent::Dispatched {
+            opcode: cmd.opcode,
+            seq: cmd.seq,
+            port: port32,
+        });
+        if !found {
+            ctx.event(DispatcherEvent::InvalidOpcode { opcode: cmd.opcode });
+            ctx.respond(
+                CmdToken {
+                    opcode: cmd.opcode,
+                    seq: cmd.seq,
+                },
+                CmdStatus::InvalidOpcode,
+            );
+        }
+    }
+
+    fn on_response(&mut self, ctx: &mut Ctx<'_, Self>, r: &CmdResponse) {
+        let Some(i) = self
+            .pending
+            .iter()
+            .position(|&(op, seq, _)| op == r.opcode && seq == r.seq)
+        else {
+            return;
+        };
+        let (_, _, port) = self.pending.swap_remove(i);
+        if r.status == CmdStatus::Ok {
+            ctx.event(DispatcherEvent::Completed {
+                opcode: r.opcode,
+                seq: r.seq,
+            });
+        } else {
+            self.errors = self.errors.saturating_add(1);
+            ctx.event(DispatcherEvent::Failed {
+                opcode: r.opcode,
+                seq: r.seq,
+                status: r.status as u8,
+            });
+        }
+        ctx.send(DispatcherOut::Status(port, *r));
+    }
+}

@@ -1,0 +1,171 @@
+//! Health: pings the components it watches at its rate, raises a warning when one does not
+//! answer in time, and reports the deployment's drop counters (queues and outboxes that
+//! overflowed, unconnected ports) as telemetry with an event whenever one grows.
+
+use crate::bus::DropCounters;
+use crate::component::{CmdReply, CmdToken, Component, ComponentKind, Ctx, PortNum};
+use crate::defs::{CmdStatus, NoParams};
+
+/// The most components one health instance watches.
+pub const MAX_WATCHED: usize = 8;
+
+crate::commands! {
+    /// Commands of the health service.
+    pub enum HealthCmd {
+        /// Turns ping checking on or off.
+        Enable = 0x00 { enabled: bool },
+    }
+}
+
+crate::events! {
+    /// Events of the health service.
+    pub enum HealthEvent {
+        /// A watched component did not answer its ping in time.
+        PingLate = 0x00 { port: u8, cycles: u32 } WarningHi "component on ping port {} has not answered for {} cycles" throttle 10,
+        /// A late component answered again.
+        PingRecovered = 0x01 { port: u8 } ActivityHi "component on ping port {} answers again",
+        /// Something was dropped somewhere in the deployment.
+        Drops = 0x02 { outbox: u32, unconnected: u32, async_queue: u32, routing: u32 } WarningHi "drops: outbox {} unconnected {} async queue {} routing bound {}" throttle 20,
+    }
+}
+
+crate::telemetry! {
+    /// Channels of the health service.
+    pub enum HealthTlm {
+        /// Pings that went unanswered past the warning limit.
+        LatePings = 0x00: u32 [on_change],
+        /// Outbox overflows.
+        OutboxDrops = 0x01: u32 [on_change],
+        /// Messages on unconnected ports.
+        UnconnectedDrops = 0x02: u32 [on_change],
+        /// Async queue overflows.
+        QueueDrops = 0x03: u32 [on_change],
+        /// Events suppressed by throttles.
+        Throttled = 0x04: u32 [on_change],
+    }
+}
+
+/// Output ports of the health service.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HealthOut {
+    /// A ping with its key, to the component on that port.
+    Ping(PortNum, u32),
+}
+
+/// The health service.
+#[derive(Debug)]
+pub struct Health {
+    watched: usize,
+    warn_cycles: u32,
+    enabled: bool,
+    outstanding: [Option<(u32, u32)>; MAX_WATCHED],
+    late: [bool; MAX_WATCHED],
+    late_pings: u32,
+    next_key: u32,
+    last_drops: DropCounters,
+}
+
+impl Health {
+    /// Watches the components on ping ports `0..watched`; one that has not answered after
+    /// `warn_cycles` of the health service's cycles raises `PingLate`.
+    pub fn new(watched: usize, warn_cycles: u32) -> Self {
+        Self {
+            watched: watched.min(MAX_WATCHED),
+            warn_cycles: warn_cycles.max(1),
+            enabled: true,
+            outstanding: [None; MAX_WATCHED],
+            late: [false; MAX_WATCHED],
+            late_pings: 0,
+            next_key: 1,
+            last_drops: DropCounters::default(),
+        }
+    }
+
+    /// The input port on which components answer: `key` is the ping's.
+    pub fn on_pong(&mut self, ctx: &mut Ctx<'_, Self>, port: PortNum, key: &u32) {
+        let Some(slot) = self.outstanding.get_mut(port) else {
+            return;
+        };
+        if matches!(*slot, Some((k, _)) if k == *key) {
+            *slot = None;
+            if let Some(late) = self.late.get_mut(port) {
+                if *late {
+                    *late = false;
+                    ctx.event(HealthEvent::PingRecovered { port: port as u8 });
+                }
+            }
+        }
+    }
+}
+
+impl Component for Health {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = HealthOut;
+    type Cmd = HealthCmd;
+    type Event = HealthEvent;
+    type Tlm = HealthTlm;
+    type Param = NoParams;
+
+    fn command(&mut self, _ctx: &mut Ctx<'_, Self>, cmd: HealthCmd, _t: CmdToken) -> CmdReply {
+        match cmd {
+            HealthCmd::Enable { enabled } => {
+                self.enabled = enabled;
+                if !enabled {
+                    self.outstanding = [None; MAX_WATCHED];
+                }
+                CmdReply::Done(CmdStatus::Ok)
+            }
+        }
+    }
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        if self.enabled {
+            for port in 0..self.watched {
+                match self.outstanding[port] {
+                    None => {
+                        let key = self.next_key;
+                        self.next_key = self.next_key.wrapping_add(1);
+                        self.outstanding[port] = Some((key, 0));
+                        ctx.send(HealthOut::Ping(port, key));
+                    }
+                    Some((key, cycles)) => {
+                        let cycles = cycles.saturating_add(1);
+                        self.outstanding[port] = Some((key, cycles));
+                        if cycles >= self.warn_cycles {
+                            if !self.late[port] {
+                                self.late[port] = true;
+                                self.late_pings = self.late_pings.saturating_add(1);
+                            }
+                            ctx.event(HealthEvent::PingLate {
+                                port: port as u8,
+                                cycles,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        let d = ctx.bus().drops;
+        let queues = d.async_queue;
+        if d != self.last_drops {
+            let grew = d.outbox > self.last_drops.outbox
+                || d.unconnected > self.last_drops.unconnected
+                || d.async_queue > self.last_drops.async_queue
+                || d.routing_bound > self.last_drops.routing_bound;
+            if grew {
+                ctx.event(HealthEvent::Drops {
+                    outbox: d.outbox,
+                    unconnected: d.unconnected,
+                    async_queue: d.async_queue,
+                    routing: d.routing_bound,
+                });
+            }
+            self.last_drops = d;
+        }
+        ctx.tlm(HealthTlm::LatePings(self.late_pings));
+        ctx.tlm(HealthTlm::OutboxDrops(d.outbox));
+        ctx.tlm(HealthTlm::UnconnectedDrops(d.unconnected));
+        ctx.tlm(HealthTlm::QueueDrops(queues));
+        ctx.tlm(HealthTlm::Throttled(d.throttled));
+    }
+}

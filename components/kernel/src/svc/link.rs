@@ -1,0 +1,194 @@
+//! The two ends of the ground link inside the flight software: the framer turns command
+//! responses, events and telemetry packets into encoded packets (header, postcard, CRC32)
+//! for the transport; the deframer turns received bytes into commands for the dispatcher,
+//! refusing malformed ones with an event (and losing nothing else).
+
+use crate::bus::{CmdResponse, EventRecord};
+use crate::component::{Component, ComponentKind, Ctx, PortNum};
+use crate::defs::{NoCommands, NoParams};
+use crate::packet::{Body, CommandPacket, MAX_PACKET, Packet, PacketError, TlmPacket};
+
+/// One encoded packet.
+pub type Frame = heapless::Vec<u8, MAX_PACKET>;
+
+crate::events! {
+    /// Events of the framer.
+    pub enum FramerEvent {
+        /// A packet could not be encoded.
+        EncodeFailed = 0x00 { kind: u8 } WarningHi "could not encode a packet of kind {}" throttle 10,
+    }
+}
+
+crate::telemetry! {
+    /// Channels of the framer.
+    pub enum FramerTlm {
+        /// Packets framed.
+        Frames = 0x00: u32,
+        /// Bytes framed.
+        Bytes = 0x01: u64,
+    }
+}
+
+/// Output ports of the framer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FramerOut {
+    /// An encoded packet for the transport.
+    Frame(PortNum, Frame),
+}
+
+/// The framer.
+#[derive(Debug, Default)]
+pub struct Framer {
+    seq: u32,
+    frames: u32,
+    bytes: u64,
+}
+
+impl Framer {
+    /// A framer whose first packet has sequence number 0.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn frame(&mut self, ctx: &mut Ctx<'_, Self>, body: Body) {
+        let kind = body.kind() as u8;
+        let pkt = Packet::new(self.seq, ctx.now(), body);
+        let mut frame = Frame::new();
+        // The frame is a fixed-capacity buffer: fill it to capacity, encode, then trim.
+        let _ = frame.resize_default(MAX_PACKET);
+        match pkt.encode(&mut frame) {
+            Ok(n) => {
+                frame.truncate(n);
+                self.seq = self.seq.wrapping_add(1);
+                self.frames = self.frames.saturating_add(1);
+                self.bytes = self.bytes.saturating_add(n as u64);
+                ctx.send(FramerOut::Frame(0, frame));
+            }
+            Err(_) => ctx.event(FramerEvent::EncodeFailed { kind }),
+        }
+    }
+
+    /// Input: a command response for the ground.
+    pub fn on_response(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, r: &CmdResponse) {
+        self.frame(ctx, Body::Response(*r));
+    }
+
+    /// Input: an event for the ground.
+    pub fn on_event(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, e: &EventRecord) {
+        self.frame(ctx, Body::Event(e.clone()));
+    }
+
+    /// Input: a telemetry packet for the ground.
+    pub fn on_tlm(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, t: &TlmPacket) {
+        self.frame(ctx, Body::Telemetry(t.clone()));
+    }
+}
+
+impl Component for Framer {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = FramerOut;
+    type Cmd = NoCommands;
+    type Event = FramerEvent;
+    type Tlm = FramerTlm;
+    type Param = NoParams;
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        ctx.tlm(FramerTlm::Frames(self.frames));
+        ctx.tlm(FramerTlm::Bytes(self.bytes));
+    }
+}
+
+crate::events! {
+    /// Events of the deframer.
+    pub enum DeframerEvent {
+        /// Received bytes are not a valid packet.
+        BadPacket = 0x00 { reason: u8, len: u32 } WarningLo "refused a malformed packet (reason {}, {} bytes)" throttle 20,
+        /// A valid packet that is not a command arrived on the uplink.
+        NotACommand = 0x01 { kind: u8 } WarningLo "uplink packet of kind {} is not a command" throttle 20,
+    }
+}
+
+crate::telemetry! {
+    /// Channels of the deframer.
+    pub enum DeframerTlm {
+        /// Commands received.
+        Commands = 0x00: u32 [on_change],
+        /// Packets refused.
+        Refused = 0x01: u32 [on_change],
+    }
+}
+
+/// Output ports of the deframer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DeframerOut {
+    /// A command for the dispatcher.
+    Command(PortNum, CommandPacket),
+}
+
+/// The deframer.
+#[derive(Debug, Default)]
+pub struct Deframer {
+    commands: u32,
+    refused: u32,
+}
+
+impl Deframer {
+    /// A deframer that has seen nothing.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Input: bytes received from the transport (one packet).
+    pub fn on_bytes(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, bytes: &[u8]) {
+        match Packet::decode(bytes) {
+            Ok(Packet {
+                body: Body::Command(cmd),
+                ..
+            }) => {
+                self.commands = self.commands.saturating_add(1);
+                ctx.send(DeframerOut::Command(0, cmd));
+            }
+            Ok(p) => {
+                self.refused = self.refused.saturating_add(1);
+                ctx.event(DeframerEvent::NotACommand {
+                    kind: p.body.kind() as u8,
+                });
+            }
+            Err(e) => {
+                self.refused = self.refused.saturating_add(1);
+                let reason = match e {
+                    PacketError::TooShort => 1,
+                    PacketError::TooLong => 2,
+                    PacketError::BadCrc => 3,
+                    PacketError::BadVersion(_) => 4,
+                    PacketError::Format => 5,
+                    PacketError::KindMismatch => 6,
+                    PacketError::BufferFull => 7,
+                };
+                ctx.event(DeframerEvent::BadPacket {
+                    reason,
+                    len: bytes.len() as u32,
+                });
+            }
+        }
+    }
+
+    /// Input: a frame (as the framer makes them) received from the transport.
+    pub fn on_frame(&mut self, ctx: &mut Ctx<'_, Self>, port: PortNum, frame: &Frame) {
+        self.on_bytes(ctx, port, frame);
+    }
+}
+
+impl Component for Deframer {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = DeframerOut;
+    type Cmd = NoCommands;
+    type Event = DeframerEvent;
+    type Tlm = DeframerTlm;
+    type Param = NoParams;
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        ctx.tlm(DeframerTlm::Commands(self.commands));
+        ctx.tlm(DeframerTlm::Refused(self.refused));
+    }
+}

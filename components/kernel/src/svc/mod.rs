@@ -1,0 +1,74 @@
+//! The kernel's services (F Prime's core `Svc`): command dispatcher, event log, telemetry
+//! channel service, parameter database, rate groups, health and the command sequencer.
+//! Each is an ordinary component, tested through the harness; the traits below are the
+//! hooks through which a topology hands them the bus.
+
+pub mod dispatcher;
+pub mod event_log;
+pub mod health;
+pub mod link;
+pub mod param_db;
+pub mod rate_group;
+pub mod tlm_chan;
+
+use crate::bus::{CmdResponse, EventRecord, ParamUpdate, TlmSlot};
+use crate::component::{Component, Ctx, Outbox, PortNum};
+use crate::packet::CommandPacket;
+use crate::time::Time;
+use crate::value::Value;
+
+/// The most commands the topology dispatches in one routing pass.
+pub const MAX_COMMANDS_PER_PASS: usize = 8;
+
+/// The command dispatcher's hooks.
+pub trait DispatchService: Component {
+    /// Queues a command that came in on input port `port`; `false` if the queue is full.
+    fn accept(&mut self, port: PortNum, cmd: CommandPacket) -> bool;
+    /// The next command to dispatch, with the port it came in on.
+    fn next(&mut self) -> Option<(PortNum, CommandPacket)>;
+    /// Called after the topology ran `cmd` (`found`: some instance owns its opcode).
+    fn dispatched(
+        &mut self,
+        ctx: &mut Ctx<'_, Self>,
+        port: PortNum,
+        cmd: &CommandPacket,
+        found: bool,
+    );
+    /// A command's response.
+    fn on_response(&mut self, ctx: &mut Ctx<'_, Self>, r: &CmdResponse);
+}
+
+/// The event log's hook.
+pub trait EventService: Component {
+    /// An event from anywhere in the deployment.
+    fn on_event(&mut self, ctx: &mut Ctx<'_, Self>, e: &EventRecord);
+}
+
+/// The telemetry channel service's hooks.
+pub trait TelemetryService: Component {
+    /// True when a packing of the deployment's channels is due.
+    fn wants_pack(&self) -> bool;
+    /// Packs the updated channels among `slots` into packets sent on `out`.
+    fn pack<'s>(
+        &mut self,
+        out: &mut Outbox<Self::Out>,
+        now: Time,
+        slots: impl Iterator<Item = &'s mut TlmSlot>,
+    );
+}
+
+/// The parameter database's hooks.
+pub trait ParamService: Component {
+    /// Loads the stored parameters (at start-up).
+    fn load(&mut self, ctx: &mut Ctx<'_, Self>);
+    /// The stored value of parameter `id`, if any.
+    fn value(&self, id: u32) -> Option<Value>;
+    /// Stages a value a component accepted.
+    fn stage(&mut self, ctx: &mut Ctx<'_, Self>, p: ParamUpdate);
+}
+
+/// The rate-group service's hook.
+pub trait RateGroupService: Component {
+    /// Group `group` ran for `elapsed_ns` in a slot of `period_ns`.
+    fn record(&mut self, ctx: &mut Ctx<'_, Self>, group: usize, elapsed_ns: u64, period_ns: u64);
+}

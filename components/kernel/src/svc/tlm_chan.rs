@@ -1,0 +1,118 @@
+//! The telemetry channel service: at its rate group's rate, packs every channel written
+//! since the last packing into telemetry packets for the downlink. Channels declared
+//! `on_change` are only marked written when their value changed.
+
+use crate::bus::TlmSlot;
+use crate::component::{Component, ComponentKind, Ctx, Outbox, PortNum};
+use crate::defs::{NoCommands, NoParams};
+use crate::packet::{MAX_TLM_ENTRIES, TlmEntry, TlmPacket};
+use crate::svc::TelemetryService;
+use crate::time::Time;
+
+crate::events! {
+    /// Events of the telemetry service.
+    pub enum TlmChanEvent {
+        /// Packets were lost because the outbox was full.
+        PacketsDropped = 0x00 { total: u32 } WarningHi "{} telemetry packets lost (outbox full)" throttle 10,
+    }
+}
+
+crate::telemetry! {
+    /// Channels of the telemetry service.
+    pub enum TlmChanTlm {
+        /// Packets sent.
+        Packets = 0x00: u32,
+        /// Channel values sent.
+        Values = 0x01: u32,
+        /// Packets lost.
+        Dropped = 0x02: u32 [on_change],
+    }
+}
+
+/// Output ports of the telemetry service.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TlmChanOut {
+    /// A packet of channel values for the downlink.
+    Packet(PortNum, TlmPacket),
+}
+
+/// The telemetry channel service.
+#[derive(Debug, Default)]
+pub struct TlmChan {
+    due: bool,
+    packets: u32,
+    values: u32,
+    dropped: u32,
+    reported_drops: u32,
+}
+
+impl TlmChan {
+    /// A telemetry service with nothing sent.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Component for TlmChan {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = TlmChanOut;
+    type Cmd = NoCommands;
+    type Event = TlmChanEvent;
+    type Tlm = TlmChanTlm;
+    type Param = NoParams;
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        ctx.tlm(TlmChanTlm::Packets(self.packets));
+        ctx.tlm(TlmChanTlm::Values(self.values));
+        ctx.tlm(TlmChanTlm::Dropped(self.dropped));
+        if self.dropped != self.reported_drops {
+            self.reported_drops = self.dropped;
+            ctx.event(TlmChanEvent::PacketsDropped {
+                total: self.dropped,
+            });
+        }
+        self.due = true;
+    }
+}
+
+impl TelemetryService for TlmChan {
+    fn wants_pack(&self) -> bool {
+        self.due
+    }
+
+    fn pack<'s>(
+        &mut self,
+        out: &mut Outbox<TlmChanOut>,
+        _now: Time,
+        slots: impl Iterator<Item = &'s mut TlmSlot>,
+    ) {
+        self.due = false;
+        let mut pkt = TlmPacket::default();
+        for s in slots.filter(|s| s.updated) {
+            s.updated = false;
+            if pkt.entries.len() == MAX_TLM_ENTRIES {
+                self.flush(out, core::mem::take(&mut pkt));
+            }
+            let _ = pkt.entries.push(TlmEntry {
+                id: s.id,
+                time: s.time,
+                value: s.value,
+            });
+        }
+        if !pkt.entries.is_empty() {
+            self.flush(out, pkt);
+        }
+    }
+}
+
+impl TlmChan {
+    fn flush(&mut self, out: &mut Outbox<TlmChanOut>, pkt: TlmPacket) {
+        let n = u32::try_from(pkt.entries.len()).unwrap_or(u32::MAX);
+        if out.push(TlmChanOut::Packet(0, pkt)) {
+            self.packets = self.packets.saturating_add(1);
+            self.values = self.values.saturating_add(n);
+        } else {
+            self.dropped = self.dropped.saturating_add(1);
+        }
+    }
+}
