@@ -1,0 +1,193 @@
+//! Running sums over the window for the incremental estimator: positions (relative to a
+//! reference point, against cancellation with large offsets), the force-weighted cutter axes used
+//! by stiffness compensation, and the adjacent (dz, df) differences used by the stiffness fit.
+//!
+//! Adding then removing a sample does not restore the sums bit for bit; the estimator bounds the
+//! drift by building a fresh "shadow" copy from additions only and swapping it in once it covers
+//! the whole window (every `N_min` samples), which keeps the cost O(1) in the worst case.
+
+use crate::math::{M3, V3, sub};
+
+/// A pair's differences: [dx, dy, df, dz] (m, m, N, m), dx/dy/dz along the newer sample's
+/// cutter axes.
+pub(crate) type Pair = [f64; 4];
+
+/// Population covariance of the window's adjacent differences [dx, dy, df, dz].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PairStats {
+    /// Number of pairs.
+    pub m: usize,
+    /// The 4x4 covariance.
+    pub cov: [[f64; 4]; 4],
+}
+
+/// The sums themselves.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sums {
+    /// Number of points.
+    pub n: usize,
+    /// Reference point subtracted from every position.
+    r: V3,
+    /// Sum of d = p - r.
+    sd: V3,
+    /// Sum of u = (f - f_nom) z.
+    su: V3,
+    /// Sum of d d^T.
+    sdd: M3,
+    /// Sum of d u^T.
+    sdu: M3,
+    /// Sum of u u^T.
+    suu: M3,
+    /// Number of pairs.
+    m: usize,
+    /// Whether the pair reference has been set.
+    rp_set: bool,
+    /// Reference pair subtracted from every pair.
+    rp: Pair,
+    /// Sum of the pairs.
+    sw: Pair,
+    /// Sum of their outer products.
+    sww: [[f64; 4]; 4],
+}
+
+const Z3: M3 = [[0.0; 3]; 3];
+
+impl Sums {
+    /// Empty sums with the given reference point.
+    pub fn new(r: V3) -> Self {
+        Self {
+            n: 0,
+            r,
+            sd: [0.0; 3],
+            su: [0.0; 3],
+            sdd: Z3,
+            sdu: Z3,
+            suu: Z3,
+            m: 0,
+            rp_set: false,
+            rp: [0.0; 4],
+            sw: [0.0; 4],
+            sww: [[0.0; 4]; 4],
+        }
+    }
+
+    /// Adds (`sgn = 1`) or removes (`sgn = -1`) a point p with its compensation vector u.
+    pub fn point(&mut self, p: V3, u: V3, sgn: f64) {
+        let d = sub(p, self.r);
+        for i in 0..3 {
+            self.sd[i] += sgn * d[i];
+            self.su[i] += sgn * u[i];
+            for j in 0..3 {
+                self.sdd[i][j] += sgn * d[i] * d[j];
+                self.sdu[i][j] += sgn * d[i] * u[j];
+                self.suu[i][j] += sgn * u[i] * u[j];
+            }
+        }
+        if sgn > 0.0 {
+            self.n += 1;
+        } else {
+            self.n = self.n.saturating_sub(1);
+        }
+    }
+
+    /// Adds (`sgn = 1`) or removes (`sgn = -1`) an adjacent difference.
+    pub fn pair(&mut self, w: Pair, sgn: f64) {
+        if !self.rp_set {
+            self.rp = w;
+            self.rp_set = true;
+        }
+        let d = [
+            w[0] - self.rp[0],
+            w[1] - self.rp[1],
+            w[2] - self.rp[2],
+            w[3] - self.rp[3],
+        ];
+        for i in 0..4 {
+            self.sw[i] += sgn * d[i];
+            for j in 0..4 {
+                self.sww[i][j] += sgn * d[i] * d[j];
+            }
+        }
+        if sgn > 0.0 {
+            self.m += 1;
+        } else {
+            self.m = self.m.saturating_sub(1);
+        }
+    }
+
+    /// The pair statistics, or `None` with fewer than two pairs.
+    pub fn pair_stats(&self) -> Option<PairStats> {
+        if self.m < 2 {
+            return None;
+        }
+        let m = self.m as f64;
+        let mean = [
+            self.sw[0] / m,
+            self.sw[1] / m,
+            self.sw[2] / m,
+            self.sw[3] / m,
+        ];
+        let mut cov = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                cov[i][j] = self.sww[i][j] / m - mean[i] * mean[j];
+            }
+        }
+        Some(PairStats { m: self.m, cov })
+    }
+
+    /// The population covariance of the compensated points p + c u.
+    pub fn covariance(&self, c: f64) -> M3 {
+        let n = self.n.max(1) as f64;
+        let md = [self.sd[0] / n, self.sd[1] / n, self.sd[2] / n];
+        let mu = [self.su[0] / n, self.su[1] / n, self.su[2] / n];
+        let mut out = Z3;
+        for i in 0..3 {
+            for j in 0..3 {
+                let cdd = self.sdd[i][j] / n - md[i] * md[j];
+                let cdu = self.sdu[i][j] / n - md[i] * mu[j];
+                let cud = self.sdu[j][i] / n - md[j] * mu[i];
+                let cuu = self.suu[i][j] / n - mu[i] * mu[j];
+                out[i][j] = cdd + c * (cdu + cud) + c * c * cuu;
+            }
+        }
+        out
+    }
+}
+
+/// Two-pass population statistics of the pairs (the exact reference).
+pub(crate) fn pair_stats_exact(pairs: impl Iterator<Item = Pair> + Clone) -> Option<PairStats> {
+    let mut m = 0usize;
+    let mut sum = [0.0; 4];
+    for w in pairs.clone() {
+        m += 1;
+        for i in 0..4 {
+            sum[i] += w[i];
+        }
+    }
+    if m < 2 {
+        return None;
+    }
+    let mf = m as f64;
+    let mean = [sum[0] / mf, sum[1] / mf, sum[2] / mf, sum[3] / mf];
+    let mut cov = [[0.0; 4]; 4];
+    for w in pairs {
+        let d = [
+            w[0] - mean[0],
+            w[1] - mean[1],
+            w[2] - mean[2],
+            w[3] - mean[3],
+        ];
+        for i in 0..4 {
+            for j in 0..4 {
+                cov[i][j] += d[i] * d[j];
+            }
+        }
+    }
+    for row in cov.iter_mut() {
+        for c in row.iter_mut() {
+            *c /= mf;
+        }
+    }
+    Some(PairStats { m, cov })
+}
