@@ -118,7 +118,78 @@ const fn check_locals_cmd(cmds: &[CommandDef]) {
     }
 }
 
-/// Declares a deployment. See `ARCHITECTURE.md` and the toy example in `topology/`.
+/// Declares a deployment. See `ARCHITECTURE.md` and the example deployment in
+/// `topology/src/example.rs`.
+///
+/// A connection between ports of different types does not compile, and the error points
+/// at the connection (here `Ping[0]`, a `u32`, into a handler taking a `CmdResponse`):
+///
+/// ```compile_fail,E0308
+/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, health::Health,
+///     param_db::ParamDb, rate_group::RateGroups, tlm_chan::TlmChan, link::Framer};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             health: Health = 0x1000 { Ping[0] -> framer.on_response[0] },
+///             framer: Framer = 0x2000 {},
+///             disp: Dispatcher = 0x3000 {},
+///             evlog: EventLog = 0x4000 {},
+///             tlm: TlmChan = 0x5000 {},
+///             prm: ParamDb = 0x6000 {},
+///             rg: RateGroups = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [health] }
+///     }
+/// }
+/// ```
+///
+/// Two instances with the same base id (so the same opcodes) stop the build too:
+///
+/// ```compile_fail,E0080
+/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, health::Health,
+///     param_db::ParamDb, rate_group::RateGroups, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Dup {
+///         instances {
+///             health: Health = 0x1000 {},
+///             disp: Dispatcher = 0x1000 {},
+///             evlog: EventLog = 0x4000 {},
+///             tlm: TlmChan = 0x5000 {},
+///             prm: ParamDb = 0x6000 {},
+///             rg: RateGroups = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [health] }
+///     }
+/// }
+/// ```
+///
+/// The same deployment with distinct base ids builds:
+///
+/// ```
+/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, health::Health,
+///     param_db::ParamDb, rate_group::RateGroups, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Good {
+///         instances {
+///             health: Health = 0x1000 {},
+///             disp: Dispatcher = 0x2000 {},
+///             evlog: EventLog = 0x4000 {},
+///             tlm: TlmChan = 0x5000 {},
+///             prm: ParamDb = 0x6000 {},
+///             rg: RateGroups = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [health] }
+///     }
+/// }
+/// let mut t = Good::new(Health::new(0, 3), Dispatcher::new(), EventLog::new(), TlmChan::new(),
+///     ParamDb::new(), RateGroups::new());
+/// t.start();
+/// t.tick(kernel::Time::zero(kernel::TimeBase::Sim));
+/// assert_eq!(t.ticks, 1);
+/// ```
 ///
 /// ```text
 /// kernel::topology! {
