@@ -1,0 +1,351 @@
+//! Kinematic model of the 7-DOF Barrett WAM with its JR3 sensor and cutter.
+//!
+//! The DH table is libbarrett's `wam7w` (Spong convention, see DESIGN-NOTES §2). [`WamModel`]
+//! holds a DH table, the joint limits and the tool transform (flange -> sensor -> cutter tip);
+//! it gives forward kinematics and the geometric Jacobian with fixed-size nalgebra types and no
+//! allocation. The flight side uses [`WamModel::nominal`]; the simulator may use a perturbed copy
+//! ([`WamModel::perturbed`]) as its truth, so that a calibration error exists between the two.
+//!
+//! Frames: the cutter frame is the tool tip frame. `x_c` is the cutting direction, `z_c` the cutter
+//! axis pointing away from the surface (the tool pushes along `-z_c`), `y_c = z_c x x_c`. The
+//! sensor's `z_s` points out of the flange towards the tool, so `z_c = -z_s`, `x_c = x_s` and
+//! `y_c = -y_s` (a rotation of pi about `x_s`).
+
+use core::f64::consts::PI;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+/// Number of joints of the WAM.
+pub const N_JOINTS: usize = 7;
+
+/// A 6 x 7 geometric Jacobian: rows 0..3 linear velocity, rows 3..6 angular velocity.
+pub type Jacobian = SMatrix<f64, 6, N_JOINTS>;
+
+/// Joint vector (rad or rad/s).
+pub type JointVector = [f64; N_JOINTS];
+
+/// One row of a Spong DH table: `A = Rz(theta + theta_offset) Tz(d) Tx(a) Rx(alpha)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DhParam {
+    /// Link twist alpha (rad).
+    pub alpha: f64,
+    /// Link length a (m).
+    pub a: f64,
+    /// Link offset d (m).
+    pub d: f64,
+    /// Joint angle offset added to the joint variable (rad); zero in the nominal model.
+    pub theta_offset: f64,
+}
+
+/// Position limits of one joint (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimit {
+    /// Lower limit (rad).
+    pub min: f64,
+    /// Upper limit (rad).
+    pub max: f64,
+}
+
+impl JointLimit {
+    /// True when `q` lies inside `[min, max]`.
+    pub fn contains(&self, q: f64) -> bool {
+        q >= self.min && q <= self.max
+    }
+}
+
+/// The tool: JR3 sensor on the flange and the cutter on the sensor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolTransform {
+    /// Distance from the flange (toolplate) to the sensor origin along the flange z (m).
+    pub sensor_offset_m: f64,
+    /// Distance from the sensor origin to the cutter tip along the sensor z (m).
+    pub tip_m: f64,
+}
+
+impl ToolTransform {
+    /// The JHU tool: sensor on the flange, tip 0.09 m out.
+    pub const fn nominal() -> Self {
+        Self {
+            sensor_offset_m: 0.0,
+            tip_m: 0.09,
+        }
+    }
+
+    /// Rotation from the cutter frame to the sensor frame (a rotation of pi about `x_s`).
+    pub fn r_sensor_cutter() -> Matrix3<f64> {
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+    }
+}
+
+/// A rigid transform kept as rotation matrix plus translation (cheaper than a 4x4 here).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Rotation: maps local vectors into the parent (base) frame.
+    pub r: Matrix3<f64>,
+    /// Origin of the local frame in the parent frame (m).
+    pub p: Vector3<f64>,
+}
+
+impl Pose {
+    /// The identity transform.
+    pub fn identity() -> Self {
+        Self {
+            r: Matrix3::identity(),
+            p: Vector3::zeros(),
+        }
+    }
+
+    /// Composition `self * other`.
+    pub fn mul(&self, other: &Pose) -> Pose {
+        Pose {
+            r: self.r * other.r,
+            p: self.p + self.r * other.p,
+        }
+    }
+
+    /// Unit quaternion of the rotation, as `[w, x, y, z]` with `w >= 0`.
+    pub fn quaternion_wxyz(&self) -> [f64; 4] {
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(self.r);
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
+        let c = q.coords; // x, y, z, w
+        if c[3] < 0.0 {
+            [-c[3], -c[0], -c[1], -c[2]]
+        } else {
+            [c[3], c[0], c[1], c[2]]
+        }
+    }
+}
+
+/// All frames of one forward-kinematics evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct FkFrames {
+    /// Joint axis `z_{i-1}` of joint i (in the base frame), i = 0..7.
+    pub axis: [Vector3<f64>; N_JOINTS],
+    /// Origin `o_{i-1}` of the frame joint i turns about (base frame).
+    pub origin: [Vector3<f64>; N_JOINTS],
+    /// Sensor frame in the base frame.
+    pub sensor: Pose,
+    /// Cutter (tip) frame in the base frame.
+    pub tip: Pose,
+}
+
+/// The WAM model: DH table, toolplate, limits and tool. The DH rows are read-only (the model
+/// caches the sines and cosines of the twists); build a changed model with [`WamModel::new`] or
+/// [`WamModel::perturbed`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WamModel {
+    dh: [DhParam; N_JOINTS],
+    toolplate: DhParam,
+    /// `(sin alpha, cos alpha)` of the 7 rows and the toolplate.
+    twist: [(f64, f64); N_JOINTS + 1],
+    /// Joint limits (rad).
+    pub limits: [JointLimit; N_JOINTS],
+    /// Sensor and cutter.
+    pub tool: ToolTransform,
+}
+
+const fn dh(alpha_pi: f64, a: f64, d: f64) -> DhParam {
+    DhParam {
+        alpha: alpha_pi * PI,
+        a,
+        d,
+        theta_offset: 0.0,
+    }
+}
+
+const fn lim(min: f64, max: f64) -> JointLimit {
+    JointLimit { min, max }
+}
+
+/// libbarrett's home position `(0, -1.9, 0, 3.14, 0, 0, 0)` (rad; 3.14 as libbarrett writes it).
+#[allow(clippy::approx_constant)]
+pub const HOME: JointVector = [0.0, -1.9, 0.0, 3.14, 0.0, 0.0, 0.0];
+
+#[inline]
+fn dh_pose(p: &DhParam, (sa, ca): (f64, f64), theta: f64) -> Pose {
+    let (st, ct) = (theta + p.theta_offset).sin_cos();
+    Pose {
+        r: Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
+        p: Vector3::new(p.a * ct, p.a * st, p.d),
+    }
+}
+
+impl WamModel {
+    /// A model from its DH rows (joints 1..7), the toolplate row, the limits and the tool.
+    pub fn new(
+        dh: [DhParam; N_JOINTS],
+        toolplate: DhParam,
+        limits: [JointLimit; N_JOINTS],
+        tool: ToolTransform,
+    ) -> Self {
+        let mut twist = [(0.0, 1.0); N_JOINTS + 1];
+        for (t, row) in twist
+            .iter_mut()
+            .zip(dh.iter().chain(core::iter::once(&toolplate)))
+        {
+            *t = row.alpha.sin_cos();
+        }
+        Self {
+            dh,
+            toolplate,
+            twist,
+            limits,
+            tool,
+        }
+    }
+
+    /// DH rows of joints 1..7.
+    pub fn dh(&self) -> &[DhParam; N_JOINTS] {
+        &self.dh
+    }
+
+    /// The fixed toolplate row after joint 7 (theta fixed at its offset).
+    pub fn toolplate(&self) -> &DhParam {
+        &self.toolplate
+    }
+
+    /// A copy with another tool.
+    pub fn with_tool(&self, tool: ToolTransform) -> Self {
+        Self { tool, ..*self }
+    }
+
+    /// The nominal model: libbarrett `wam7w` DH table, limits, JHU tool.
+    pub fn nominal() -> Self {
+        Self::new(
+            [
+                dh(-0.5, 0.0, 0.0),
+                dh(0.5, 0.0, 0.0),
+                dh(-0.5, 0.045, 0.55),
+                dh(0.5, -0.045, 0.0),
+                dh(-0.5, 0.0, 0.30),
+                dh(0.5, 0.0, 0.0),
+                dh(-0.5, 0.0, 0.0609),
+            ],
+            dh(0.5, 0.0, 0.0),
+            [
+                lim(-2.6, 2.6),
+                lim(-2.0, 2.0),
+                lim(-2.8, 2.8),
+                lim(-0.9, 3.1),
+                lim(-4.76, 1.24),
+                lim(-1.6, 1.6),
+                lim(-3.0, 3.0),
+            ],
+            ToolTransform::nominal(),
+        )
+    }
+
+    /// A copy with every DH length (a, d) offset by `length_m[i]` and every angle (alpha, theta
+    /// offset) by `angle_rad[i]`: a kinematic calibration error. Offsets are given per joint as
+    /// `(da, dd, dalpha, dtheta)`.
+    pub fn perturbed(&self, offsets: &[[f64; 4]; N_JOINTS]) -> Self {
+        let mut dh = self.dh;
+        for (row, o) in dh.iter_mut().zip(offsets.iter()) {
+            row.a += o[0];
+            row.d += o[1];
+            row.alpha += o[2];
+            row.theta_offset += o[3];
+        }
+        Self::new(dh, self.toolplate, self.limits, self.tool)
+    }
+
+    /// True when every joint of `q` is inside its limits.
+    pub fn within_limits(&self, q: &JointVector) -> bool {
+        q.iter()
+            .zip(self.limits.iter())
+            .all(|(x, l)| l.contains(*x))
+    }
+
+    /// Forward kinematics with every frame needed for the Jacobian and the sensor.
+    pub fn fk_frames(&self, q: &JointVector) -> FkFrames {
+        let mut t = Pose::identity();
+        let mut axis = [Vector3::zeros(); N_JOINTS];
+        let mut origin = [Vector3::zeros(); N_JOINTS];
+        for i in 0..N_JOINTS {
+            axis[i] = t.r.column(2).into_owned();
+            origin[i] = t.p;
+            t = t.mul(&dh_pose(&self.dh[i], self.twist[i], q[i]));
+        }
+        let flange = t.mul(&dh_pose(&self.toolplate, self.twist[N_JOINTS], 0.0));
+        let sensor = Pose {
+            r: flange.r,
+            p: flange.p + flange.r.column(2) * self.tool.sensor_offset_m,
+        };
+        let tip = Pose {
+            r: sensor.r * ToolTransform::r_sensor_cutter(),
+            p: sensor.p + sensor.r.column(2) * self.tool.tip_m,
+        };
+        FkFrames {
+            axis,
+            origin,
+            sensor,
+            tip,
+        }
+    }
+
+    /// Pose of the cutter frame (tip) in the base frame.
+    pub fn fk(&self, q: &JointVector) -> Pose {
+        self.fk_frames(q).tip
+    }
+
+    /// Geometric Jacobian of the cutter tip from already computed frames.
+    pub fn jacobian_from(frames: &FkFrames) -> Jacobian {
+        let mut j = Jacobian::zeros();
+        for i in 0..N_JOINTS {
+            let z = frames.axis[i];
+            let lin = z.cross(&(frames.tip.p - frames.origin[i]));
+            j[(0, i)] = lin.x;
+            j[(1, i)] = lin.y;
+            j[(2, i)] = lin.z;
+            j[(3, i)] = z.x;
+            j[(4, i)] = z.y;
+            j[(5, i)] = z.z;
+        }
+        j
+    }
+
+    /// Geometric Jacobian of the cutter tip (base frame; linear rows first).
+    pub fn jacobian(&self, q: &JointVector) -> Jacobian {
+        Self::jacobian_from(&self.fk_frames(q))
+    }
+}
+
+/// Rotation matrix about x by `a` (rad).
+pub fn rot_x(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// Rotation matrix about y by `a` (rad).
+pub fn rot_y(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// Rotation matrix about z by `a` (rad).
+pub fn rot_z(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// Rotation vector (axis * angle, rad) of `r`: `theta = atan2(|v|, (tr - 1) / 2)` with
+/// `v = vee(R - R^T) / 2`, accurate near the identity; near pi it falls back to nalgebra's axis.
+pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
+    let v = 0.5
+        * Vector3::new(
+            r[(2, 1)] - r[(1, 2)],
+            r[(0, 2)] - r[(2, 0)],
+            r[(1, 0)] - r[(0, 1)],
+        );
+    let s = v.norm();
+    let c = 0.5 * (r.trace() - 1.0);
+    let theta = s.atan2(c);
+    if s > 1e-6 {
+        v * (theta / s)
+    } else if c > 0.0 {
+        // Near the identity: theta ~ s, v ~ axis * theta.
+        v
+    } else {
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
+        rot.scaled_axis()
+    }
+}

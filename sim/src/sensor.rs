@@ -1,0 +1,227 @@
+//! The JR3-like 6-axis force/torque sensor: count scaling (shared with the flight side), the raw
+//! sample type, and the sensor model (tool weight, bias, drift, noise, low-pass, quantization,
+//! saturation).
+//!
+//! Channels are `[Fx, Fy, Fz, Mx, My, Mz]`. The raw frame is left-handed like the JR3's: the
+//! `Fz` and `Mz` channels are reported with their sign flipped relative to the right-handed sensor
+//! frame of [`crate::kinematics`]. [`Jr3Scaling::counts_to_wrench`] undoes the scaling and the
+//! flip and gives the wrench in the right-handed sensor frame (N, N m; moments about the sensor
+//! origin). The wrench is the load the tool puts on the sensor, i.e. the contact force acting on
+//! the tool plus the tool's weight.
+
+use crate::noise::Noise;
+use nalgebra::{Matrix3, Vector3};
+
+/// Counts at full scale (`+-16384`).
+pub const COUNTS_FULL_SCALE: i32 = 16384;
+
+/// Standard gravity (m/s^2).
+pub const G: f64 = 9.80665;
+
+/// JR3 count scaling: full scale per channel and the raw frame's handedness.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Jr3Scaling {
+    /// Full scale per channel `[Fx, Fy, Fz (N), Mx, My, Mz (N m)]`, reached at 16384 counts.
+    pub full_scale: [f64; 6],
+    /// Sign of each raw channel relative to the right-handed sensor frame.
+    pub sign: [f64; 6],
+}
+
+impl Default for Jr3Scaling {
+    fn default() -> Self {
+        Self::jr3_default()
+    }
+}
+
+impl Jr3Scaling {
+    /// The default sensor: 100, 100, 200 N and 5, 5, 5 N m full scale, left-handed raw frame.
+    pub const fn jr3_default() -> Self {
+        Self {
+            full_scale: [100.0, 100.0, 200.0, 5.0, 5.0, 5.0],
+            sign: [1.0, 1.0, -1.0, 1.0, 1.0, -1.0],
+        }
+    }
+
+    /// Size of one count of channel `i` in N or N m.
+    pub fn lsb(&self, i: usize) -> f64 {
+        self.full_scale[i] / f64::from(COUNTS_FULL_SCALE)
+    }
+
+    /// Raw counts to the wrench in the right-handed sensor frame (N, N m).
+    pub fn counts_to_wrench(&self, counts: &[i16; 6]) -> [f64; 6] {
+        let mut w = [0.0; 6];
+        for i in 0..6 {
+            w[i] = f64::from(counts[i]) * self.lsb(i) * self.sign[i];
+        }
+        w
+    }
+
+    /// Wrench (right-handed sensor frame) to counts, rounded and clamped at full scale. Returns
+    /// the counts and per-channel saturation flags.
+    pub fn wrench_to_counts(&self, w: &[f64; 6]) -> ([i16; 6], [bool; 6]) {
+        let mut c = [0i16; 6];
+        let mut sat = [false; 6];
+        let fs = f64::from(COUNTS_FULL_SCALE);
+        for i in 0..6 {
+            let x = (w[i] * self.sign[i] / self.lsb(i)).round();
+            let x = if x.is_nan() { 0.0 } else { x };
+            if x >= fs {
+                c[i] = COUNTS_FULL_SCALE as i16;
+                sat[i] = true;
+            } else if x <= -fs {
+                c[i] = -(COUNTS_FULL_SCALE as i16);
+                sat[i] = true;
+            } else {
+                c[i] = x as i16;
+            }
+        }
+        (c, sat)
+    }
+}
+
+/// One raw sensor sample as the hardware gives it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FtRaw {
+    /// Raw counts `[Fx, Fy, Fz, Mx, My, Mz]` (left-handed raw frame, see the module docs).
+    pub counts: [i16; 6],
+    /// Channels that hit full scale.
+    pub saturated: [bool; 6],
+    /// Sample counter, incremented at the sensor's rate.
+    pub seq: u64,
+}
+
+/// The tool's mass properties as seen by the sensor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolMass {
+    /// Mass of the tool on the sensor (kg).
+    pub mass_kg: f64,
+    /// Centre of mass along the sensor z (m).
+    pub com_m: f64,
+}
+
+impl ToolMass {
+    /// Wrench (sensor frame) that the tool's weight puts on the sensor, for a sensor whose
+    /// rotation into the base frame is `r_base_sensor`.
+    pub fn gravity_wrench(&self, r_base_sensor: &Matrix3<f64>) -> [f64; 6] {
+        let f = r_base_sensor.transpose() * Vector3::new(0.0, 0.0, -self.mass_kg * G);
+        let m = Vector3::new(0.0, 0.0, self.com_m).cross(&f);
+        [f.x, f.y, f.z, m.x, m.y, m.z]
+    }
+}
+
+/// Sensor error model parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorParams {
+    /// Count scaling.
+    pub scaling: Jr3Scaling,
+    /// Tool weight.
+    pub tool: ToolMass,
+    /// Constant bias per channel (N, N m).
+    pub bias: [f64; 6],
+    /// White noise std for force channels (N) and moment channels (N m).
+    pub noise: [f64; 2],
+    /// Stationary std of the slow drift (force N, moment N m).
+    pub drift: [f64; 2],
+    /// Drift time constant (s).
+    pub drift_tau_s: f64,
+    /// First-order low-pass cutoff of the sensor's output (Hz); 0 disables.
+    pub lowpass_hz: f64,
+    /// Sample rate (Hz).
+    pub rate_hz: f64,
+}
+
+/// Sensor state.
+#[derive(Debug, Clone)]
+pub struct Sensor {
+    p: SensorParams,
+    drift: [f64; 6],
+    filt: [f64; 6],
+    lp_alpha: f64,
+    drift_a: f64,
+    drift_b: [f64; 6],
+    sample: FtRaw,
+    primed: bool,
+}
+
+impl Sensor {
+    /// A sensor with the given parameters, drift starting at zero.
+    pub fn new(p: SensorParams) -> Self {
+        let dt = 1.0 / p.rate_hz;
+        let lp_alpha = if p.lowpass_hz > 0.0 {
+            1.0 - (-2.0 * core::f64::consts::PI * p.lowpass_hz * dt).exp()
+        } else {
+            1.0
+        };
+        // Ornstein-Uhlenbeck drift updated once per millisecond.
+        let dtd = 1e-3;
+        let drift_a = if p.drift_tau_s > 0.0 {
+            (-dtd / p.drift_tau_s).exp()
+        } else {
+            0.0
+        };
+        let s = (1.0 - drift_a * drift_a).sqrt();
+        let drift_b = [
+            p.drift[0] * s,
+            p.drift[0] * s,
+            p.drift[0] * s,
+            p.drift[1] * s,
+            p.drift[1] * s,
+            p.drift[1] * s,
+        ];
+        Self {
+            p,
+            drift: [0.0; 6],
+            filt: [0.0; 6],
+            lp_alpha,
+            drift_a,
+            drift_b,
+            sample: FtRaw::default(),
+            primed: false,
+        }
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &SensorParams {
+        &self.p
+    }
+
+    /// Advance the drift by one millisecond.
+    pub fn step_drift(&mut self, rng: &mut Noise) {
+        for i in 0..6 {
+            self.drift[i] = self.drift_a * self.drift[i] + self.drift_b[i] * rng.gauss();
+        }
+    }
+
+    /// Current drift (N, N m), for truth output.
+    pub fn drift(&self) -> [f64; 6] {
+        self.drift
+    }
+
+    /// Take one sample of the true load `w` (sensor frame; contact plus weight already summed).
+    pub fn sample(&mut self, w: &[f64; 6], rng: &mut Noise) {
+        let mut v = [0.0; 6];
+        for i in 0..6 {
+            let sd = self.p.noise[i / 3];
+            v[i] = w[i] + self.p.bias[i] + self.drift[i] + sd * rng.gauss();
+        }
+        if !self.primed {
+            self.filt = v;
+            self.primed = true;
+        } else {
+            for i in 0..6 {
+                self.filt[i] += self.lp_alpha * (v[i] - self.filt[i]);
+            }
+        }
+        let (counts, saturated) = self.p.scaling.wrench_to_counts(&self.filt);
+        self.sample = FtRaw {
+            counts,
+            saturated,
+            seq: self.sample.seq.wrapping_add(1),
+        };
+    }
+
+    /// The latest sample.
+    pub fn latest(&self) -> &FtRaw {
+        &self.sample
+    }
+}
