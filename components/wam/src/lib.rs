@@ -1,0 +1,13 @@
+//! The robot's port types: the typed data the flight components (arm driver, F/T sensor,
+//! hybrid controller, registration, teleop player) and the hardware side (the real WAM and
+//! JR3 drivers, or the simulator) exchange each cycle. Plain `Copy` data, no allocation.
+//!
+//! Frames (the conventions every component shares): the base frame of the WAM; the cutter
+//! frame at the tool tip, `x_c` the cutting direction, `z_c` the cutter axis pointing away
+//! from the surface (the tool presses along `-z_c`), `y_c = z_c x x_c`. A [`Wrench`] is the
+//! load the environment puts on the tool, in the cutter frame at the tip, so pressing into the
+//! surface gives a positive `f.z` (the normal force).
+
+pub mod ports;
+
+pub use ports::*;

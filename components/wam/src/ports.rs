@@ -1,0 +1,149 @@
+//! Port types, in the order data flows through one control cycle: hardware feedback, arm
+//! state and wrench, operator motion and registration correction, joint targets, hardware
+//! commands.
+
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+/// Number of joints of the WAM.
+pub const N_JOINTS: usize = 7;
+
+/// A joint vector (rad, or rad/s).
+pub type Joints = [f64; N_JOINTS];
+
+/// The 6 x 7 geometric Jacobian of the cutter tip (rows: linear, then angular velocity, in
+/// the base frame).
+pub type Jacobian = SMatrix<f64, 6, N_JOINTS>;
+
+/// Hardware -> arm driver: one encoder reading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointFeedback {
+    /// Joint positions (rad).
+    pub q: Joints,
+    /// Joint velocities (rad/s).
+    pub qd: Joints,
+    /// The hardware's sample counter (a stale reading repeats it).
+    pub seq: u64,
+}
+
+/// Hardware -> F/T sensor: one raw reading of the JR3.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FtCounts {
+    /// Raw counts `[Fx, Fy, Fz, Mx, My, Mz]` in the sensor's raw frame.
+    pub counts: [i16; 6],
+    /// Per-channel saturation flags.
+    pub saturated: [bool; 6],
+    /// The sensor's sample counter (a stale reading repeats it).
+    pub seq: u64,
+}
+
+/// Arm driver -> hardware: servo setpoints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointCmd {
+    /// Position setpoints (rad).
+    pub q: Joints,
+    /// Velocity feed-forward (rad/s).
+    pub qd: Joints,
+}
+
+/// Arm driver -> controller, F/T sensor, registration: the arm's state through the nominal
+/// kinematic model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmState {
+    /// Measured joint positions (rad).
+    pub q: Joints,
+    /// Measured joint velocities (rad/s).
+    pub qd: Joints,
+    /// Cutter orientation: maps cutter-frame vectors into the base frame.
+    pub tip_r: Matrix3<f64>,
+    /// Cutter tip position in the base frame (m).
+    pub tip_p: Vector3<f64>,
+    /// Sensor orientation in the base frame.
+    pub sensor_r: Matrix3<f64>,
+    /// Geometric Jacobian of the tip.
+    pub jacobian: Jacobian,
+    /// The last joint command sent to the hardware (rad).
+    pub q_cmd: Joints,
+    /// The data are fresh and finite.
+    pub valid: bool,
+    /// The drive is enabled and accepting targets.
+    pub enabled: bool,
+}
+
+impl Default for ArmState {
+    fn default() -> Self {
+        Self {
+            q: [0.0; N_JOINTS],
+            qd: [0.0; N_JOINTS],
+            tip_r: Matrix3::identity(),
+            tip_p: Vector3::zeros(),
+            sensor_r: Matrix3::identity(),
+            jacobian: Jacobian::zeros(),
+            q_cmd: [0.0; N_JOINTS],
+            valid: false,
+            enabled: false,
+        }
+    }
+}
+
+/// F/T sensor -> controller, registration: the contact load on the tool, bias and tool
+/// weight removed, filtered, in the cutter frame at the tip.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Wrench {
+    /// Force (N); `f.z` is the normal force, positive when pressing into the surface.
+    pub f: Vector3<f64>,
+    /// Moment about the tip (N m).
+    pub m: Vector3<f64>,
+    /// Fresh, finite and not saturated.
+    pub valid: bool,
+}
+
+impl Default for Wrench {
+    fn default() -> Self {
+        Self { f: Vector3::zeros(), m: Vector3::zeros(), valid: false }
+    }
+}
+
+/// Teleop player -> controller: the operator's motion now, in the cutter frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotionSetpoint {
+    /// Speed along `x_c` (m/s).
+    pub vx: f64,
+    /// Speed along `y_c` (m/s).
+    pub vy: f64,
+    /// Turn rate about `z_c` (rad/s), for the corners of a patch.
+    pub yaw_rate: f64,
+    /// A motion stream is playing (false: hold).
+    pub active: bool,
+}
+
+/// Registration -> controller: the correction to apply to the cutter's orientation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Correction {
+    /// Angular velocity in the cutter frame (rad/s): `y` from Algorithm 2, `x` once the
+    /// full normal is observable.
+    pub omega: Vector3<f64>,
+    /// The estimated misalignment about `y_c` (rad).
+    pub alpha_e: f64,
+    /// An estimate exists.
+    pub valid: bool,
+}
+
+impl Default for Correction {
+    fn default() -> Self {
+        Self { omega: Vector3::zeros(), alpha_e: 0.0, valid: false }
+    }
+}
+
+/// Controller -> arm driver: where the joints should go this cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointTarget {
+    /// Position targets (rad).
+    pub q: Joints,
+    /// Velocity feed-forward (rad/s).
+    pub qd: Joints,
+}
+
+/// True when every element is finite.
+pub fn all_finite(x: &[f64]) -> bool {
+    x.iter().all(|v| v.is_finite())
+}
