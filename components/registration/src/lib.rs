@@ -10,6 +10,30 @@
 //!
 //! No allocation in [`Estimator::push`]; fixed capacity [`MAX_WINDOW`]; every solver has a sweep
 //! bound. See README.md for the conventions.
+//!
+//! ```
+//! use registration::{Estimator, Method, Params, Sample, Update};
+//!
+//! let params = Params { method: Method::Incremental, ..Params::default() }; // Table I
+//! let mut est = Box::new(Estimator::new(params).expect("valid parameters"));
+//! let alpha = 5f64.to_radians(); // the plate is x_c turned by 5 deg about y_c
+//! let mut last = None;
+//! for i in 0..1000 {
+//!     let s = i as f64 * 5e-4; // 0.5 mm steps along the plate
+//!     let update = est.push(Sample {
+//!         t_s: i as f64 * 0.01,
+//!         p_base: [s * alpha.cos(), 0.0, -s * alpha.sin()],
+//!         fz_n: 5.0,
+//!         q_cutter_to_base: [1.0, 0.0, 0.0, 0.0], // cutter frame = base frame
+//!     });
+//!     if let Update::Estimate(e) = update {
+//!         last = Some(e);
+//!     }
+//! }
+//! let e = last.expect("estimates once the window holds N_min samples");
+//! assert!((e.alpha_e_deg() - 5.0).abs() < 1e-9);
+//! assert!(e.corr_y_deg_s > 0.0); // a positive rotation about y_c reduces alpha_e
+//! ```
 
 pub mod estimator;
 pub mod math;

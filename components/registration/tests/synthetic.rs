@@ -35,6 +35,7 @@ fn mean_std(x: &[f64]) -> (f64, f64) {
 #[test]
 fn straight_cuts_minus_20_to_20_deg_within_0_05_deg() {
     for method in both() {
+        let mut worst: f64 = 0.0;
         for (i, deg) in (-20..=20).step_by(4).enumerate() {
             let alpha = (deg as f64).to_radians();
             let mut g = Gen::new(100 + i as u64, alpha, 0.0, [0.4, -0.2, 0.3]);
@@ -46,12 +47,14 @@ fn straight_cuts_minus_20_to_20_deg_within_0_05_deg() {
             assert!(est.len() > 300, "{deg} deg: only {} estimates", est.len());
             for e in &est {
                 let err = (e.alpha_e_rad - alpha).to_degrees();
+                worst = worst.max(err.abs());
                 assert!(err.abs() < 0.05, "{method:?} {deg} deg: error {err} deg");
                 assert_eq!(e.observability, Observability::AboutYc);
                 assert_eq!(e.beta_rad, None);
                 assert_eq!(e.corr_x_deg_s, 0.0);
             }
         }
+        println!("{method:?}: worst straight-cut error {worst:.4} deg");
     }
 }
 
@@ -221,6 +224,7 @@ fn a_corner_makes_the_normal_observable_and_right() {
             }
         }
         assert!(straight > 100 && full > 100, "{straight} {full}");
+        println!("{method:?}: corner: {straight} straight-cut estimates, {full} full-normal");
     }
 }
 
@@ -248,6 +252,7 @@ fn uncertainty_is_calibrated_on_white_noise() {
         }
     }
     let rms = (z2 / runs as f64).sqrt();
+    println!("uncertainty calibration: rms(error / sigma) = {rms:.3} over {runs} runs");
     assert!((0.7..1.4).contains(&rms), "rms z = {rms}");
 }
 
@@ -279,9 +284,58 @@ fn positive_correction_reduces_alpha_in_closed_loop() {
         }
         assert_eq!(first.unwrap().signum(), alpha_deg.signum());
         let final_truth = g.truth().0.to_degrees();
+        println!("closed loop from {alpha_deg} deg: final misalignment {final_truth:.3} deg");
         assert!(
             final_truth.abs() < 0.6,
             "final misalignment {final_truth} deg"
         );
     }
+}
+
+#[test]
+fn paper_fit_recovers_k_at_even_speed_and_slope_fit_at_uneven_speed() {
+    // The paper's plain fit of dz on df assumes the plate's slope adds nothing that varies with
+    // df; at an even speed that holds. At an uneven speed the slope times the varying step leaks
+    // into dz, which the slope-corrected fit removes.
+    let k_true = 8000.0;
+    let make = |speed_var: f64| {
+        let mut g = Gen::new(3, 6f64.to_radians(), 0.0, [0.0; 3]);
+        g.f0 = 6.0;
+        g.f_amp = 3.0;
+        g.f_period = 5.0;
+        g.k = k_true;
+        g.pos_noise = 1e-6;
+        g.force_noise = 0.0;
+        g.speed_var = speed_var;
+        g
+    };
+    let ks = |g: &mut Gen, slope_corrected_fit: bool| -> Vec<f64> {
+        run(
+            g,
+            Params {
+                slope_corrected_fit,
+                ..Params::default()
+            },
+            4000,
+        )
+        .iter()
+        .filter_map(|e| e.stiffness_n_per_m())
+        .collect()
+    };
+    for (speed_var, slope) in [(0.0, false), (0.0, true), (0.5, true)] {
+        let k = ks(&mut make(speed_var), slope);
+        assert!(k.len() > 1000, "{speed_var} {slope}: {}", k.len());
+        let worst = k
+            .iter()
+            .map(|k| (k - k_true).abs() / k_true)
+            .fold(0.0, f64::max);
+        println!("speed_var {speed_var} slope-corrected {slope}: worst k error {worst:.4}");
+        assert!(worst < 0.1);
+    }
+    let paper_uneven = ks(&mut make(0.5), false);
+    let worst = paper_uneven
+        .iter()
+        .map(|k| (k - k_true).abs() / k_true)
+        .fold(0.0, f64::max);
+    println!("speed_var 0.5 paper fit: worst k error {worst:.4}");
 }
