@@ -28,8 +28,10 @@ pub struct JointFeedback {
 /// Hardware -> F/T sensor: one raw reading of the JR3.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FtCounts {
-    /// Raw counts `[Fx, Fy, Fz, Mx, My, Mz]` in the sensor's raw frame.
-    pub counts: [i16; 6],
+    /// Raw counts `[Fx, Fy, Fz, Mx, My, Mz]` in the sensor's raw frame, as the driver
+    /// delivers them: integers within +-16384 from a healthy JR3; anything else (NaN, out of
+    /// range) is a fault the F/T component must catch.
+    pub counts: [f64; 6],
     /// Per-channel saturation flags.
     pub saturated: [bool; 6],
     /// The sensor's sample counter (a stale reading repeats it).
