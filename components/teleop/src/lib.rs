@@ -1,0 +1,261 @@
+//! The teleop player. Over a link with seconds of delay the operator's motion reaches the
+//! robot as time-tagged segments ("from t, for d seconds, move at (vx, vy), turning at
+//! yaw_rate"), sent ahead of time. The player keeps them in a bounded buffer sorted by
+//! time (absorbing the link's jitter), plays each out when its time comes, and when the
+//! stream stops for longer than a timeout it stops the motion (a safe hold, with an event).
+//! Segments come by command (`QUEUE_SEGMENT`) or on the async port `seg_in` (the ground
+//! link); late, malformed or too-fast ones are refused with an event and lose nothing else.
+
+use kernel::component::{AsyncPort, CmdReply, CmdToken, Ctx, PortNum};
+use kernel::{CmdStatus, Component, ComponentKind, Time};
+use serde::{Deserialize, Serialize};
+use wam::MotionSetpoint;
+
+/// How many segments the buffer holds.
+pub const BUFFER: usize = 64;
+
+/// One segment of operator motion, in flight time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// When it starts (flight time, microseconds).
+    pub t_start_us: u64,
+    /// How long it lasts (microseconds).
+    pub duration_us: u64,
+    /// Speed along `x_c` (m/s).
+    pub vx: f64,
+    /// Speed along `y_c` (m/s).
+    pub vy: f64,
+    /// Turn rate about `z_c` (rad/s).
+    pub yaw_rate: f64,
+}
+
+impl Segment {
+    /// When it ends (microseconds).
+    pub fn end_us(&self) -> u64 {
+        self.t_start_us.saturating_add(self.duration_us)
+    }
+}
+
+kernel::commands! {
+    /// Commands of the teleop player.
+    pub enum TeleopCmd {
+        /// Queues a motion segment (times in flight seconds, speeds in the cutter frame).
+        QueueSegment = 0x00 { t_start_s: f64, duration_s: f64, vx_m_s: f64, vy_m_s: f64, yaw_rate_deg_s: f64 },
+        /// Drops every queued segment and holds.
+        Clear = 0x01 {},
+    }
+}
+
+kernel::events! {
+    /// Events of the teleop player.
+    pub enum TeleopEvent {
+        /// Motion started playing.
+        StreamStarted = 0x00 { t_s: f64 } ActivityHi "motion stream started at {} s",
+        /// No motion for longer than the timeout: safe hold.
+        StreamTimeout = 0x01 { idle_s: f64 } WarningHi "motion stream stopped for {} s: holding",
+        /// A segment arrived after its end and was dropped.
+        SegmentLate = 0x02 { t_start_s: f64, now_s: f64 } WarningLo "segment for {} s arrived late at {} s: dropped" throttle 20,
+        /// A segment was refused (non-finite, too fast, too long).
+        SegmentRefused = 0x03 { vx: f64, vy: f64 } WarningLo "segment refused (vx {}, vy {})" throttle 20,
+        /// The buffer was full and a segment was dropped.
+        BufferFull = 0x04 { dropped: u32 } WarningHi "segment buffer full ({} dropped)" throttle 20,
+        /// The buffer was cleared by command.
+        Cleared = 0x05 { dropped: u32 } ActivityHi "cleared {} segments",
+    }
+}
+
+kernel::telemetry! {
+    /// Channels of the teleop player.
+    pub enum TeleopTlm {
+        /// 1 while a stream is playing (paused or moving), 0 when holding.
+        Playing = 0x00: u8 [on_change],
+        /// Commanded speed along x_c.
+        Vx = 0x01: f64 in "m/s",
+        /// Commanded speed along y_c.
+        Vy = 0x02: f64 in "m/s",
+        /// Commanded yaw rate.
+        YawRate = 0x03: f64 in "rad/s",
+        /// Segments waiting.
+        Buffered = 0x04: u32 [on_change],
+        /// Segments dropped (late, refused, overflow).
+        Dropped = 0x05: u32 [on_change],
+    }
+}
+
+kernel::params! {
+    /// Parameters of the teleop player.
+    pub enum TeleopParam {
+        /// Hold after this long without motion.
+        TimeoutS = 0x00: f64 = 1.0, range(0.05, 30.0) in "s",
+        /// The fastest speed accepted in a segment.
+        MaxSpeed = 0x01: f64 = 0.05, range(0.001, 0.2) in "m/s",
+        /// The fastest turn accepted in a segment.
+        MaxYawRate = 0x02: f64 = 0.5, range(0.0, 2.0) in "rad/s",
+    }
+}
+
+/// Output ports of the teleop player.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TeleopOut {
+    /// The motion to follow now, every cycle.
+    Motion(PortNum, MotionSetpoint),
+}
+
+/// The teleop player.
+#[derive(Debug)]
+pub struct TeleopPlayer {
+    /// Async input: segments from the ground link.
+    pub seg_in: AsyncPort<Segment, 16>,
+    buffer: heapless::Vec<Segment, BUFFER>,
+    playing: bool,
+    last_motion_us: u64,
+    dropped: u32,
+    timeout_us: u64,
+    max_speed: f64,
+    max_yaw: f64,
+}
+
+impl Default for TeleopPlayer {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl TeleopPlayer {
+    /// A player with an empty buffer, holding, with the default parameters.
+    pub fn new() -> Self {
+        Self {
+            seg_in: AsyncPort::new(),
+            buffer: heapless::Vec::new(),
+            playing: false,
+            last_motion_us: 0,
+            dropped: 0,
+            timeout_us: 1_000_000,
+            max_speed: 0.05,
+            max_yaw: 0.5,
+        }
+    }
+
+    /// Segments waiting (the one playing included).
+    pub fn buffered(&self) -> usize {
+        self.buffer.len()
+    }
+
+    fn accept(&mut self, ctx: &mut Ctx<'_, Self>, s: Segment) -> CmdStatus {
+        let speed = s.vx.hypot(s.vy);
+        let finite = s.vx.is_finite() && s.vy.is_finite() && s.yaw_rate.is_finite();
+        if !finite || speed > self.max_speed || s.yaw_rate.abs() > self.max_yaw || s.duration_us == 0 {
+            self.dropped = self.dropped.saturating_add(1);
+            ctx.event(TeleopEvent::SegmentRefused { vx: s.vx, vy: s.vy });
+            return CmdStatus::ValidationError;
+        }
+        let now = ctx.now().as_micros();
+        if s.end_us() <= now {
+            self.dropped = self.dropped.saturating_add(1);
+            ctx.event(TeleopEvent::SegmentLate { t_start_s: s.t_start_us as f64 * 1e-6, now_s: secs(ctx.now()) });
+            return CmdStatus::ExecutionError;
+        }
+        let at = self.buffer.iter().position(|b| b.t_start_us > s.t_start_us).unwrap_or(self.buffer.len());
+        if self.buffer.insert(at, s).is_err() {
+            self.dropped = self.dropped.saturating_add(1);
+            ctx.event(TeleopEvent::BufferFull { dropped: self.dropped });
+            return CmdStatus::Busy;
+        }
+        CmdStatus::Ok
+    }
+}
+
+fn secs(t: Time) -> f64 {
+    t.as_secs_f64()
+}
+
+impl Component for TeleopPlayer {
+    const KIND: ComponentKind = ComponentKind::Queued;
+    type Out = TeleopOut;
+    type Cmd = TeleopCmd;
+    type Event = TeleopEvent;
+    type Tlm = TeleopTlm;
+    type Param = TeleopParam;
+
+    fn dispatch(&mut self, ctx: &mut Ctx<'_, Self>) {
+        while let Some((_, s)) = self.seg_in.pop() {
+            let _ = self.accept(ctx, s);
+        }
+    }
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        let now = ctx.now().as_micros();
+        // Segments that are over leave the buffer.
+        while self.buffer.first().is_some_and(|s| s.end_us() <= now) {
+            self.buffer.remove(0);
+        }
+        let current = self.buffer.first().copied().filter(|s| s.t_start_us <= now);
+        let mut sp = MotionSetpoint::default();
+        match current {
+            Some(s) => {
+                if !self.playing {
+                    self.playing = true;
+                    ctx.event(TeleopEvent::StreamStarted { t_s: secs(ctx.now()) });
+                }
+                self.last_motion_us = now;
+                sp = MotionSetpoint { vx: s.vx, vy: s.vy, yaw_rate: s.yaw_rate, active: true };
+            }
+            None if self.playing => {
+                let idle = now.saturating_sub(self.last_motion_us);
+                if idle > self.timeout_us {
+                    self.playing = false;
+                    ctx.event(TeleopEvent::StreamTimeout { idle_s: idle as f64 * 1e-6 });
+                } else {
+                    // A pause inside the stream: stand still, still playing.
+                    sp.active = true;
+                }
+            }
+            None => {}
+        }
+        ctx.send(TeleopOut::Motion(0, sp));
+        ctx.tlm(TeleopTlm::Playing(u8::from(self.playing)));
+        ctx.tlm(TeleopTlm::Vx(sp.vx));
+        ctx.tlm(TeleopTlm::Vy(sp.vy));
+        ctx.tlm(TeleopTlm::YawRate(sp.yaw_rate));
+        ctx.tlm(TeleopTlm::Buffered(self.buffer.len() as u32));
+        ctx.tlm(TeleopTlm::Dropped(self.dropped));
+    }
+
+    fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: TeleopCmd, _t: CmdToken) -> CmdReply {
+        match cmd {
+            TeleopCmd::QueueSegment { t_start_s, duration_s, vx_m_s, vy_m_s, yaw_rate_deg_s } => {
+                let times_ok = t_start_s.is_finite()
+                    && duration_s.is_finite()
+                    && (0.0..=1.0e6).contains(&t_start_s)
+                    && duration_s > 0.0
+                    && duration_s <= 3600.0;
+                if !times_ok {
+                    return CmdReply::Done(CmdStatus::ValidationError);
+                }
+                let s = Segment {
+                    t_start_us: (t_start_s * 1e6).round() as u64,
+                    duration_us: (duration_s * 1e6).round() as u64,
+                    vx: vx_m_s,
+                    vy: vy_m_s,
+                    yaw_rate: yaw_rate_deg_s.to_radians(),
+                };
+                CmdReply::Done(self.accept(ctx, s))
+            }
+            TeleopCmd::Clear {} => {
+                let n = self.buffer.len() as u32;
+                self.buffer.clear();
+                ctx.event(TeleopEvent::Cleared { dropped: n });
+                CmdReply::Done(CmdStatus::Ok)
+            }
+        }
+    }
+
+    fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: TeleopParam) -> Result<(), CmdStatus> {
+        match p {
+            TeleopParam::TimeoutS(s) => self.timeout_us = (s * 1e6).round() as u64,
+            TeleopParam::MaxSpeed(v) => self.max_speed = v,
+            TeleopParam::MaxYawRate(w) => self.max_yaw = w,
+        }
+        Ok(())
+    }
+}
