@@ -16,6 +16,8 @@ pub mod defs;
 #[cfg(feature = "std")]
 pub mod dictionary;
 #[cfg(feature = "std")]
+pub mod docs;
+#[cfg(feature = "std")]
 pub mod harness;
 mod macros;
 pub mod packet;

@@ -144,7 +144,11 @@ impl TeleopPlayer {
     fn accept(&mut self, ctx: &mut Ctx<'_, Self>, s: Segment) -> CmdStatus {
         let speed = s.vx.hypot(s.vy);
         let finite = s.vx.is_finite() && s.vy.is_finite() && s.yaw_rate.is_finite();
-        if !finite || speed > self.max_speed || s.yaw_rate.abs() > self.max_yaw || s.duration_us == 0 {
+        if !finite
+            || speed > self.max_speed
+            || s.yaw_rate.abs() > self.max_yaw
+            || s.duration_us == 0
+        {
             self.dropped = self.dropped.saturating_add(1);
             ctx.event(TeleopEvent::SegmentRefused { vx: s.vx, vy: s.vy });
             return CmdStatus::ValidationError;
@@ -152,13 +156,22 @@ impl TeleopPlayer {
         let now = ctx.now().as_micros();
         if s.end_us() <= now {
             self.dropped = self.dropped.saturating_add(1);
-            ctx.event(TeleopEvent::SegmentLate { t_start_s: s.t_start_us as f64 * 1e-6, now_s: secs(ctx.now()) });
+            ctx.event(TeleopEvent::SegmentLate {
+                t_start_s: s.t_start_us as f64 * 1e-6,
+                now_s: secs(ctx.now()),
+            });
             return CmdStatus::ExecutionError;
         }
-        let at = self.buffer.iter().position(|b| b.t_start_us > s.t_start_us).unwrap_or(self.buffer.len());
+        let at = self
+            .buffer
+            .iter()
+            .position(|b| b.t_start_us > s.t_start_us)
+            .unwrap_or(self.buffer.len());
         if self.buffer.insert(at, s).is_err() {
             self.dropped = self.dropped.saturating_add(1);
-            ctx.event(TeleopEvent::BufferFull { dropped: self.dropped });
+            ctx.event(TeleopEvent::BufferFull {
+                dropped: self.dropped,
+            });
             return CmdStatus::Busy;
         }
         CmdStatus::Ok
@@ -195,16 +208,25 @@ impl Component for TeleopPlayer {
             Some(s) => {
                 if !self.playing {
                     self.playing = true;
-                    ctx.event(TeleopEvent::StreamStarted { t_s: secs(ctx.now()) });
+                    ctx.event(TeleopEvent::StreamStarted {
+                        t_s: secs(ctx.now()),
+                    });
                 }
                 self.last_motion_us = now;
-                sp = MotionSetpoint { vx: s.vx, vy: s.vy, yaw_rate: s.yaw_rate, active: true };
+                sp = MotionSetpoint {
+                    vx: s.vx,
+                    vy: s.vy,
+                    yaw_rate: s.yaw_rate,
+                    active: true,
+                };
             }
             None if self.playing => {
                 let idle = now.saturating_sub(self.last_motion_us);
                 if idle > self.timeout_us {
                     self.playing = false;
-                    ctx.event(TeleopEvent::StreamTimeout { idle_s: idle as f64 * 1e-6 });
+                    ctx.event(TeleopEvent::StreamTimeout {
+                        idle_s: idle as f64 * 1e-6,
+                    });
                 } else {
                     // A pause inside the stream: stand still, still playing.
                     sp.active = true;
@@ -223,7 +245,13 @@ impl Component for TeleopPlayer {
 
     fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: TeleopCmd, _t: CmdToken) -> CmdReply {
         match cmd {
-            TeleopCmd::QueueSegment { t_start_s, duration_s, vx_m_s, vy_m_s, yaw_rate_deg_s } => {
+            TeleopCmd::QueueSegment {
+                t_start_s,
+                duration_s,
+                vx_m_s,
+                vy_m_s,
+                yaw_rate_deg_s,
+            } => {
                 let times_ok = t_start_s.is_finite()
                     && duration_s.is_finite()
                     && (0.0..=1.0e6).contains(&t_start_s)

@@ -27,7 +27,13 @@ fn run_until(h: &mut Harness<TeleopPlayer>, t_s: f64) -> wam::MotionSetpoint {
 }
 
 fn seg(t0: f64, d: f64, vx: f64) -> TeleopCmd {
-    TeleopCmd::QueueSegment { t_start_s: t0, duration_s: d, vx_m_s: vx, vy_m_s: 0.0, yaw_rate_deg_s: 0.0 }
+    TeleopCmd::QueueSegment {
+        t_start_s: t0,
+        duration_s: d,
+        vx_m_s: vx,
+        vy_m_s: 0.0,
+        yaw_rate_deg_s: 0.0,
+    }
 }
 
 #[test]
@@ -36,7 +42,10 @@ fn plays_segments_at_their_times_and_holds_before() {
     assert_eq!(h.command(seg(1.0, 2.0, 0.02)), Some(CmdStatus::Ok));
     assert_eq!(h.command(seg(3.0, 1.0, 0.01)), Some(CmdStatus::Ok));
     let sp = run_until(&mut h, 0.5);
-    assert!(!sp.active && sp.vx == 0.0, "before its time the player holds: {sp:?}");
+    assert!(
+        !sp.active && sp.vx == 0.0,
+        "before its time the player holds: {sp:?}"
+    );
     let sp = run_until(&mut h, 1.5);
     assert!(sp.active && sp.vx == 0.02);
     h.assert_event("StreamStarted");
@@ -78,11 +87,23 @@ fn late_too_fast_and_malformed_segments_are_refused_and_lose_nothing_else() {
     let mut h = player();
     h.command(seg(5.0, 1.0, 0.02));
     run_until(&mut h, 2.0);
-    assert_eq!(h.command(seg(0.5, 1.0, 0.02)), Some(CmdStatus::ExecutionError));
+    assert_eq!(
+        h.command(seg(0.5, 1.0, 0.02)),
+        Some(CmdStatus::ExecutionError)
+    );
     h.assert_event("SegmentLate");
-    assert_eq!(h.command(seg(6.0, 1.0, 0.5)), Some(CmdStatus::ValidationError));
-    assert_eq!(h.command(seg(6.0, 1.0, f64::NAN)), Some(CmdStatus::ValidationError));
-    assert_eq!(h.command(seg(f64::INFINITY, 1.0, 0.01)), Some(CmdStatus::ValidationError));
+    assert_eq!(
+        h.command(seg(6.0, 1.0, 0.5)),
+        Some(CmdStatus::ValidationError)
+    );
+    assert_eq!(
+        h.command(seg(6.0, 1.0, f64::NAN)),
+        Some(CmdStatus::ValidationError)
+    );
+    assert_eq!(
+        h.command(seg(f64::INFINITY, 1.0, 0.01)),
+        Some(CmdStatus::ValidationError)
+    );
     assert_eq!(h.events_named("SegmentRefused").len(), 2);
     run_until(&mut h, 2.01);
     assert_eq!(h.tlm("Dropped"), Some(Value::U32(3)));
@@ -94,7 +115,10 @@ fn late_too_fast_and_malformed_segments_are_refused_and_lose_nothing_else() {
 fn overflow_is_counted_and_reported() {
     let mut h = player();
     for i in 0..teleop::BUFFER {
-        assert_eq!(h.command(seg(10.0 + i as f64, 0.5, 0.01)), Some(CmdStatus::Ok));
+        assert_eq!(
+            h.command(seg(10.0 + i as f64, 0.5, 0.01)),
+            Some(CmdStatus::Ok)
+        );
     }
     assert_eq!(h.command(seg(100.0, 0.5, 0.01)), Some(CmdStatus::Busy));
     h.assert_event("BufferFull");
@@ -104,7 +128,16 @@ fn overflow_is_counted_and_reported() {
 #[test]
 fn segments_also_arrive_on_the_async_port() {
     let mut h = player();
-    h.comp.seg_in.push((0, Segment { t_start_us: 100_000, duration_us: 500_000, vx: 0.015, vy: 0.0, yaw_rate: 0.0 }));
+    h.comp.seg_in.push((
+        0,
+        Segment {
+            t_start_us: 100_000,
+            duration_us: 500_000,
+            vx: 0.015,
+            vy: 0.0,
+            yaw_rate: 0.0,
+        },
+    ));
     assert_eq!(run_until(&mut h, 0.3).vx, 0.015);
 }
 
@@ -114,7 +147,19 @@ fn clear_drops_the_buffer_and_timeout_is_a_validated_parameter() {
     h.command(seg(1.0, 1.0, 0.01));
     assert_eq!(h.command(TeleopCmd::Clear {}), Some(CmdStatus::Ok));
     assert_eq!(h.comp.buffered(), 0);
-    assert_eq!(h.set_param("TimeoutS", Value::F64(100.0)), CmdStatus::ValidationError);
+    assert_eq!(
+        h.set_param("TimeoutS", Value::F64(100.0)),
+        CmdStatus::ValidationError
+    );
     assert_eq!(h.set_param("TimeoutS", Value::F64(0.2)), CmdStatus::Ok);
-    assert_eq!(h.set_param("TimeoutS", Value::U32(1)), CmdStatus::FormatError);
+    assert_eq!(
+        h.set_param("TimeoutS", Value::U32(1)),
+        CmdStatus::FormatError
+    );
+}
+
+#[test]
+fn readme_lists_the_current_commands_events_telemetry_and_parameters() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
+    kernel::docs::check_readme::<TeleopPlayer>(&path).unwrap();
 }
