@@ -1,0 +1,50 @@
+//! The paper's first experiment end to end: every misalignment-sweep scenario
+//! (`sim/scenarios/sweep_*.toml`, 2 to 20 deg) runs through the simulator's reference driver,
+//! its CSV goes through the registration replay, and the estimator recovers each misalignment
+//! within 0.2 deg of the simulator's truth column (`true_alpha_deg` at the same row).
+
+// Test code: a failing unwrap is a failing test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use registration::Params;
+use registration::replay::{parse_csv, read_columns, run};
+
+fn sweep(angle: u32) -> (f64, f64, u64) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../sim/scenarios");
+    let path = format!("{dir}/sweep_{angle:02}.toml");
+    let sc = sim::Scenario::load(std::path::Path::new(&path)).unwrap();
+    let mut csv = Vec::new();
+    sim::run::run_scenario(&sc, Some(&mut csv), 100.0).unwrap();
+    let text = String::from_utf8(csv).unwrap();
+    let samples = parse_csv(&text).unwrap();
+    let truth = read_columns(&text, &["t_s", "true_alpha_deg"]).unwrap();
+    assert_eq!(samples.len(), truth.len());
+    let mut errors = Vec::new();
+    let summary = run(&samples, Params::default(), |e| {
+        // Estimates carry the time of their sample; find its row's truth.
+        let i = samples.partition_point(|s| s.t_s < e.t_s);
+        assert_eq!(truth[i][0], e.t_s);
+        errors.push(e.alpha_e_deg() - truth[i][1]);
+    })
+    .unwrap();
+    assert_eq!(summary.estimates as usize, errors.len());
+    assert!(
+        errors.len() > 100,
+        "{angle} deg: only {} estimates",
+        errors.len()
+    );
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let worst = errors.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    (mean, worst, summary.rejected_samples)
+}
+
+#[test]
+fn sweep_misalignments_are_recovered_within_0_2_deg() {
+    for angle in (2..=20).step_by(2) {
+        let (mean, worst, rejected) = sweep(angle);
+        println!("sweep {angle:2} deg: mean error {mean:+.4} deg, worst {worst:.4} deg");
+        assert!(mean.abs() < 0.2, "{angle} deg: mean error {mean} deg");
+        assert!(worst < 0.5, "{angle} deg: worst error {worst} deg");
+        assert_eq!(rejected, 0);
+    }
+}
