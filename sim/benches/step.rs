@@ -1,5 +1,8 @@
 //! Benchmarks: one simulated millisecond (`Sim::step`) alone, and with the reference driver.
 
+// A benchmark is not the run path: a broken set-up may abort it.
+#![allow(clippy::expect_used, clippy::panic, missing_docs)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use sim::driver::ReferenceDriver;
 use sim::{Scenario, Sim};

@@ -233,6 +233,11 @@ impl ReferenceDriver {
         self.last.as_ref()
     }
 
+    /// Measure the given readings through the driver's flight view (tare applied).
+    pub fn measure_now(&self, js: &JointState, ft: &FtRaw) -> Measurement {
+        self.view.measure(js, ft)
+    }
+
     /// Counters.
     pub fn stats(&self) -> DriverStats {
         self.stats

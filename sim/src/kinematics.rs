@@ -349,3 +349,168 @@ pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
         rot.scaled_axis()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+    /// An independent FK: nalgebra isometries built from axis-angle rotations.
+    fn fk_iso(m: &WamModel, q: &JointVector) -> Isometry3<f64> {
+        let row = |p: &DhParam, th: f64| {
+            Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), th + p.theta_offset),
+            ) * Isometry3::translation(0.0, 0.0, p.d)
+                * Isometry3::translation(p.a, 0.0, 0.0)
+                * Isometry3::from_parts(
+                    Translation3::identity(),
+                    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p.alpha),
+                )
+        };
+        let mut t = Isometry3::identity();
+        for i in 0..N_JOINTS {
+            t *= row(&m.dh()[i], q[i]);
+        }
+        t *= row(m.toolplate(), 0.0);
+        t *= Isometry3::translation(0.0, 0.0, m.tool.sensor_offset_m + m.tool.tip_m);
+        t *= Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+        );
+        t
+    }
+
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*state >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    fn random_q(m: &WamModel, s: &mut u64) -> JointVector {
+        let mut q = [0.0; N_JOINTS];
+        for i in 0..N_JOINTS {
+            let l = m.limits[i];
+            q[i] = l.min + (l.max - l.min) * lcg(s);
+        }
+        q
+    }
+
+    #[test]
+    fn zero_pose_is_straight_up_with_cutter_pointing_down() {
+        let m = WamModel::nominal();
+        let t = m.fk(&[0.0; N_JOINTS]);
+        // 0.55 + 0.30 + 0.0609 + tool 0.09 straight up; the elbow offsets cancel.
+        assert!(
+            (t.p - Vector3::new(0.0, 0.0, 1.0009)).norm() < 1e-12,
+            "{:?}",
+            t.p
+        );
+        let expect = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        assert!((t.r - expect).norm() < 1e-12, "{:?}", t.r);
+    }
+
+    #[test]
+    fn straight_arm_reaches_its_full_length_in_any_shoulder_pose() {
+        let m = WamModel::nominal();
+        let mut s = 7;
+        for _ in 0..50 {
+            let mut q = random_q(&m, &mut s);
+            q[3] = 0.0;
+            q[4] = 0.0;
+            q[5] = 0.0;
+            let t = m.fk(&q);
+            assert!((t.p.norm() - 1.0009).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn fk_matches_an_independent_isometry_chain() {
+        let m = WamModel::nominal();
+        let mut s = 11;
+        for _ in 0..200 {
+            let q = random_q(&m, &mut s);
+            let a = m.fk(&q);
+            let b = fk_iso(&m, &q);
+            assert!((a.p - b.translation.vector).norm() < 1e-12);
+            let rb = b.rotation.to_rotation_matrix().into_inner();
+            assert!((a.r - rb).norm() < 1e-12);
+        }
+        // The perturbed model too.
+        let off = [[1e-3, -2e-3, 1e-3, -2e-3]; N_JOINTS];
+        let mp = m.perturbed(&off);
+        let q = random_q(&m, &mut s);
+        let b = fk_iso(&mp, &q);
+        assert!((mp.fk(&q).p - b.translation.vector).norm() < 1e-12);
+        assert!(
+            (mp.fk(&q).p - m.fk(&q).p).norm() > 1e-4,
+            "perturbation must show"
+        );
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let m = WamModel::nominal();
+        let mut s = 3;
+        let h = 1e-6;
+        for _ in 0..50 {
+            let q = random_q(&m, &mut s);
+            let j = m.jacobian(&q);
+            let t0 = m.fk(&q);
+            for i in 0..N_JOINTS {
+                let mut qp = q;
+                let mut qm = q;
+                qp[i] += h;
+                qm[i] -= h;
+                let (tp, tm) = (m.fk(&qp), m.fk(&qm));
+                let dp = (tp.p - tm.p) / (2.0 * h);
+                let dr = (rotation_vector(&(tp.r * t0.r.transpose()))
+                    - rotation_vector(&(tm.r * t0.r.transpose())))
+                    / (2.0 * h);
+                for k in 0..3 {
+                    assert!((j[(k, i)] - dp[k]).abs() < 1e-7, "lin {k},{i}");
+                    assert!((j[(k + 3, i)] - dr[k]).abs() < 1e-7, "ang {k},{i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rotation_vector_matches_axis_angle_construction() {
+        let mut s = 5;
+        for n in 0..300 {
+            let axis = nalgebra::Unit::new_normalize(Vector3::new(
+                lcg(&mut s) - 0.5,
+                lcg(&mut s) - 0.5,
+                lcg(&mut s) - 0.5,
+            ));
+            // Angles from tiny to nearly pi.
+            let angle = match n % 3 {
+                0 => 1e-9 + 1e-4 * lcg(&mut s),
+                1 => 3.0 * lcg(&mut s),
+                _ => PI - 1e-3 * lcg(&mut s) - 1e-6,
+            };
+            let r = nalgebra::Rotation3::from_axis_angle(&axis, angle).into_inner();
+            let v = rotation_vector(&r);
+            assert!(
+                (v - axis.into_inner() * angle).norm() < 1e-9,
+                "angle {angle}: {v:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn quaternion_rotates_cutter_vectors_into_base() {
+        let m = WamModel::nominal();
+        let t = m.fk(&[0.3, 0.7, -0.2, 1.5, 0.1, 0.4, -0.6]);
+        let [w, x, y, z] = t.quaternion_wxyz();
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        for k in 0..3 {
+            let mut e = Vector3::zeros();
+            e[k] = 1.0;
+            assert!((q * e - t.r.column(k)).norm() < 1e-12);
+        }
+        assert!(w >= 0.0);
+    }
+}

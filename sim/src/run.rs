@@ -13,8 +13,9 @@ use std::io::Write;
 pub const CSV_FLIGHT_COLUMNS: &str = "t_s,px_m,py_m,pz_m,fz_n,qw,qx,qy,qz";
 
 /// The truth columns that follow.
-pub const CSV_TRUTH_COLUMNS: &str = "true_alpha_deg,true_beta_deg,true_fz_n,true_ft_n,\
-k_local_n_per_m,penetration_m,in_contact,dig_in,slipping,f_des_n,true_px_m,true_py_m,true_pz_m";
+pub const CSV_TRUTH_COLUMNS: &str = "true_alpha_deg,true_beta_deg,true_fz_n,true_fn_n,\
+true_ft_n,k_local_n_per_m,penetration_m,in_contact,dig_in,slipping,f_des_n,true_px_m,true_py_m,\
+true_pz_m";
 
 /// Errors of a run.
 #[derive(Debug)]
@@ -159,13 +160,12 @@ pub fn run_scenario(
         if let (Some(w), Some(m)) = (csv.as_mut(), drv.last_measurement()) {
             if sim.steps() % every == 0 {
                 let q = m.tip.quaternion_wxyz();
-                // Normal force along the true plate normal, positive pressing.
-                let n = tr.plate_normal;
-                let f = tr.contact_force;
-                let true_fz = f[0] * n[0] + f[1] * n[1] + f[2] * n[2];
+                // Contact force along the true z_c (what a perfect sensor would give as fz_n).
+                let f = nalgebra::Vector3::from(tr.contact_force);
+                let true_fz = f.dot(&tr.tip.r.column(2));
                 writeln!(
                     w,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    "{:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                     t,
                     m.tip.p.x,
                     m.tip.p.y,
@@ -178,6 +178,7 @@ pub fn run_scenario(
                     tr.alpha_deg,
                     tr.beta_deg,
                     true_fz,
+                    tr.normal_force_n,
                     tr.friction_force_n,
                     tr.k_local_n_per_m,
                     tr.penetration_m,

@@ -397,6 +397,9 @@ pub enum ScenarioError {
     Io(String),
     /// TOML syntax or a field of the wrong type or name.
     Parse {
+        /// Dotted path of the field at the error's line (empty when there is none), e.g.
+        /// `operator.segment[0].duration_s`.
+        field: String,
         /// 1-based line (0 when unknown).
         line: usize,
         /// 1-based column (0 when unknown).
@@ -420,10 +423,20 @@ impl fmt::Display for ScenarioError {
         match self {
             ScenarioError::Io(m) => write!(f, "cannot read scenario: {m}"),
             ScenarioError::Parse {
+                field,
                 line,
                 column,
                 message,
-            } => write!(f, "scenario line {line}, column {column}: {message}"),
+            } => {
+                if field.is_empty() {
+                    write!(f, "scenario line {line}, column {column}: {message}")
+                } else {
+                    write!(
+                        f,
+                        "scenario line {line}, column {column}: field `{field}`: {message}"
+                    )
+                }
+            }
             ScenarioError::Invalid {
                 field,
                 line,
@@ -456,6 +469,45 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
         }
     }
     (line, col)
+}
+
+/// The dotted path of the key written on 1-based line `line` (empty if none).
+fn field_at(text: &str, line: usize) -> String {
+    let mut table = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for (n, raw) in text.lines().enumerate() {
+        let l = raw.trim();
+        if let Some(h) = l.strip_prefix("[[") {
+            let name = h.trim_end_matches([']', ' ']).trim().to_string();
+            let idx = match counts.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, c)) => {
+                    *c += 1;
+                    *c - 1
+                }
+                None => {
+                    counts.push((name.clone(), 1));
+                    0
+                }
+            };
+            table = format!("{name}[{idx}]");
+        } else if let Some(h) = l.strip_prefix('[') {
+            table = h.split(']').next().unwrap_or("").trim().to_string();
+        }
+        if n + 1 == line {
+            return match l.split_once('=') {
+                Some((k, _)) if !l.starts_with('[') => {
+                    let k = k.trim();
+                    if table.is_empty() {
+                        k.to_string()
+                    } else {
+                        format!("{table}.{k}")
+                    }
+                }
+                _ => String::new(),
+            };
+        }
+    }
+    String::new()
 }
 
 /// Find the line of a dotted field path such as `blanket.thickness_m` or
@@ -508,6 +560,7 @@ impl Scenario {
         let sc: Scenario = toml::from_str(text).map_err(|e| {
             let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
             ScenarioError::Parse {
+                field: field_at(text, line),
                 line,
                 column,
                 message: e.message().trim().to_string(),
