@@ -15,7 +15,8 @@
 //! with its force sign (sensor reading along z_c, negative when pressing) flipped.
 
 use crate::math::{
-    MAX_SWEEPS, V3, axpy, dot, normalize, quat_axes, scale, sub, svd_n3, sym_eigen3, to_frame,
+    MAX_SWEEPS, V3, atan2, axpy, dot, normalize, quat_axes, scale, sqrt, sub, svd_n3, sym_eigen3,
+    to_frame,
 };
 use crate::params::{DistanceMode, MAX_WINDOW, Method, ParamError, Params};
 use crate::sums::{Pair, PairStats, Sums, pair_stats_exact};
@@ -423,7 +424,7 @@ impl Estimator {
             return Err(RejectReason::OutOfRange(Force));
         }
         let q = s.q_cutter_to_base;
-        let qn = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+        let qn = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
         if (qn - 1.0).abs() > self.params.quat_norm_tol {
             return Err(RejectReason::BadQuaternion { norm: qn });
         }
@@ -469,10 +470,10 @@ impl Estimator {
             let last = *self.get(self.len - 1);
             let d = sub(s.p_base, last.p);
             let dist = match self.params.distance_mode {
-                DistanceMode::Euclidean => dot(d, d).sqrt(),
+                DistanceMode::Euclidean => sqrt(dot(d, d)),
                 DistanceMode::Tangential => {
                     let (a, b) = (dot(d, axes[0]), dot(d, axes[1]));
-                    (a * a + b * b).sqrt()
+                    sqrt(a * a + b * b)
                 }
                 DistanceMode::AlongXc => dot(d, axes[0]).abs(),
             };
@@ -592,7 +593,7 @@ impl Estimator {
         // Variances at the rounding floor count as no variation.
         let varies = var_f > 1e-18 && var_z > 1e-30 && ps.m >= 2;
         if varies {
-            let r = cov_zf / (var_z * var_f).sqrt();
+            let r = cov_zf / sqrt(var_z * var_f);
             if r.is_finite() {
                 d.correlation = Some(r.clamp(-1.0, 1.0));
             }
@@ -670,7 +671,7 @@ impl Estimator {
         // f64::max maps NaN to 0, so lam has no NaN here.
         if lam[0] <= p.min_spread_m * p.min_spread_m {
             return Update::NoEstimate(NoEstimateReason::TooLittleSpread {
-                rms_m: lam[0].sqrt(),
+                rms_m: sqrt(lam[0]),
             });
         }
         let e = [
@@ -680,9 +681,8 @@ impl Estimator {
         ];
         // Variance of the window along a cutter-frame unit direction w.
         let var_along = |w: V3| -> f64 {
-            lam[0] * dot(w, e[0]).powi(2)
-                + lam[1] * dot(w, e[1]).powi(2)
-                + lam[2] * dot(w, e[2]).powi(2)
+            let (a, b, c) = (dot(w, e[0]), dot(w, e[1]), dot(w, e[2]));
+            lam[0] * a * a + lam[1] * b * b + lam[2] * c * c
         };
         let nf = n as f64;
         let mut v = e[0];
@@ -701,8 +701,8 @@ impl Estimator {
             match (wx, wy) {
                 (Some(wx), Some(wy)) => {
                     let dof = (nf - 3.0).max(1.0);
-                    let sa = (lam[2] / (dof * var_along(wx))).sqrt();
-                    let sb = (lam[2] / (dof * var_along(wy))).sqrt();
+                    let sa = sqrt(lam[2] / (dof * var_along(wx)));
+                    let sb = sqrt(lam[2] / (dof * var_along(wy)));
                     if sb.is_finite()
                         && sa.is_finite()
                         && sb <= p.observe_max_sigma_deg.to_radians()
@@ -719,8 +719,11 @@ impl Estimator {
         };
 
         let (alpha, sigma_a, beta, sigma_b, obs) = if let Some((sa, sb)) = full {
-            let alpha = normal[0].atan2(normal[2]);
-            let beta = (-normal[1]).atan2((normal[0] * normal[0] + normal[2] * normal[2]).sqrt());
+            let alpha = atan2(normal[0], normal[2]);
+            let beta = atan2(
+                -normal[1],
+                sqrt(normal[0] * normal[0] + normal[2] * normal[2]),
+            );
             (alpha, sa, Some(beta), Some(sb), Observability::Full)
         } else {
             let ratio = lam[1] / lam[0];
@@ -733,14 +736,14 @@ impl Estimator {
                 return Update::NoEstimate(NoEstimateReason::CutNotAlongXc { alignment: v[0] });
             }
             // The paper's alpha_e from v_c, and the normal closest to z_c orthogonal to v_c.
-            let alpha = (-v[2]).atan2(v[0]);
+            let alpha = atan2(-v[2], v[0]);
             let Some(nrm) = normalize(axpy([0.0, 0.0, 1.0], -v[2], v)) else {
                 return Update::NoEstimate(NoEstimateReason::CutNotAlongXc { alignment: v[0] });
             };
             // Only the rotation about y_c is known: report the normal R_y(alpha) z_c.
-            normal = [alpha.sin(), 0.0, alpha.cos()];
+            normal = [libm::sin(alpha), 0.0, libm::cos(alpha)];
             let dof = (nf - 2.0).max(1.0);
-            let sa = (var_along(nrm) / (dof * lam[0])).sqrt();
+            let sa = sqrt(var_along(nrm) / (dof * lam[0]));
             (alpha, sa, None, None, Observability::AboutYc)
         };
 

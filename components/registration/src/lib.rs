@@ -6,7 +6,11 @@
 //!   bounded one-sided Jacobi SVD ([`Method::Svd`], the paper exactly) or by running sums and a
 //!   bounded 3x3 Jacobi eigen solver ([`Method::Incremental`], O(1) per sample), alpha_e, the full
 //!   plate normal once the window is not collinear, an uncertainty, and Algorithm 2.
-//! - [`replay`]: CSV parsing and the batch run behind the `replay` binary.
+//! - `replay` (feature `std`, on by default): CSV parsing and the batch run behind the `replay`
+//!   binary.
+//!
+//! Without the `std` feature the library is `no_std` (math through libm, so results are the
+//! same bits with or without std).
 //!
 //! No allocation in [`Estimator::push`]; fixed capacity [`MAX_WINDOW`]; every solver has a sweep
 //! bound. See README.md for the conventions.
@@ -35,9 +39,12 @@
 //! assert!(e.corr_y_deg_s > 0.0); // a positive rotation about y_c reduces alpha_e
 //! ```
 
+#![cfg_attr(not(feature = "std"), no_std)]
+
 pub mod estimator;
 pub mod math;
 pub mod params;
+#[cfg(feature = "std")]
 pub mod replay;
 mod sums;
 

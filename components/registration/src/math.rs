@@ -36,10 +36,22 @@ pub fn scale(s: f64, a: V3) -> V3 {
     [s * a[0], s * a[1], s * a[2]]
 }
 
+/// Square root (libm: the same bits with or without std, on every platform).
+#[inline]
+pub fn sqrt(x: f64) -> f64 {
+    libm::sqrt(x)
+}
+
+/// atan2(y, x) (libm).
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    libm::atan2(y, x)
+}
+
 /// Euclidean norm.
 #[inline]
 pub fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
+    sqrt(dot(a, a))
 }
 
 /// Cross product.
@@ -124,9 +136,9 @@ pub fn sym_eigen3(m: &M3) -> Option<([f64; 3], [V3; 3])> {
             let t = if theta.abs() > 1e150 {
                 0.5 / theta
             } else {
-                theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                theta.signum() / (theta.abs() + sqrt(theta * theta + 1.0))
             };
-            let c = 1.0 / (t * t + 1.0).sqrt();
+            let c = 1.0 / sqrt(t * t + 1.0);
             let s = t * c;
             a[p][p] -= t * apq;
             a[q][q] += t * apq;
@@ -195,7 +207,7 @@ pub fn svd_n3(rows: &mut [V3]) -> Option<([f64; 3], [V3; 3])> {
                 beta += r[k] * r[k];
                 gamma += r[j] * r[k];
             }
-            if gamma == 0.0 || gamma.abs() <= TOL * (alpha * beta).sqrt() {
+            if gamma == 0.0 || gamma.abs() <= TOL * sqrt(alpha * beta) {
                 continue;
             }
             rotated = true;
@@ -203,9 +215,9 @@ pub fn svd_n3(rows: &mut [V3]) -> Option<([f64; 3], [V3; 3])> {
             let t = if zeta.abs() > 1e150 {
                 0.5 / zeta
             } else {
-                zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt())
+                zeta.signum() / (zeta.abs() + sqrt(1.0 + zeta * zeta))
             };
-            let c = 1.0 / (1.0 + t * t).sqrt();
+            let c = 1.0 / sqrt(1.0 + t * t);
             let s = c * t;
             for r in rows.iter_mut() {
                 let a = r[j];
@@ -234,7 +246,7 @@ pub fn svd_n3(rows: &mut [V3]) -> Option<([f64; 3], [V3; 3])> {
             *s += x * x;
         }
     }
-    let sig = [sig[0].sqrt(), sig[1].sqrt(), sig[2].sqrt()];
+    let sig = [sqrt(sig[0]), sqrt(sig[1]), sqrt(sig[2])];
     let vecs = [
         [v[0][0], v[1][0], v[2][0]],
         [v[0][1], v[1][1], v[2][1]],
