@@ -285,7 +285,7 @@ impl ParamSet for NoParams {
 pub fn decode_scalar(ty: ValueType, bytes: &[u8]) -> Option<Value> {
     fn take<T: serde::de::DeserializeOwned + Into<Value>>(b: &[u8]) -> Option<Value> {
         match postcard::take_from_bytes::<T>(b) {
-            Ok((v, rest)) if rest.is_empty() => Some(v.into()),
+            Ok((v, [])) => Some(v.into()),
             _ => None,
         }
     }

@@ -86,7 +86,8 @@ pub struct TlmPacket {
     pub entries: heapless::Vec<TlmEntry, MAX_TLM_ENTRIES>,
 }
 
-/// A packet's body.
+/// A packet's body. (Variants are stored inline, not boxed: no allocation.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Body {
     /// A command.

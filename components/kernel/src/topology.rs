@@ -40,6 +40,7 @@ pub struct InstanceDef {
 /// base ids are spaced so that no two instances share an opcode or id, local ids are below
 /// the kernel's reserved range and unique within each component, and events fit.
 /// A violation stops the build with a message naming the problem.
+#[allow(clippy::panic)] // compile-time checks: a panic here is a build error
 pub const fn check(instances: &[InstanceDef]) {
     let mut i = 0;
     while i < instances.len() {
@@ -101,6 +102,7 @@ pub const fn check(instances: &[InstanceDef]) {
     }
 }
 
+#[allow(clippy::panic)] // compile-time checks: a panic here is a build error
 const fn check_locals_cmd(cmds: &[CommandDef]) {
     let mut k = 0;
     while k < cmds.len() {
@@ -326,6 +328,7 @@ macro_rules! topology {
             /// Runs one base tick: every rate group whose divisor divides the tick count,
             /// fastest first; each member dispatched (drains its async queues) and
             /// scheduled, its outputs routed before the next member runs.
+            #[allow(clippy::modulo_one)]
             pub fn tick(&mut self, now: $crate::Time) {
                 self.bus.now = now;
                 let k = self.ticks;

@@ -199,30 +199,6 @@ macro_rules! scalar {
 scalar!(bool => Bool, u8 => U8, u16 => U16, u32 => U32, u64 => U64, i8 => I8, i16 => I16,
     i32 => I32, i64 => I64, f32 => F32, f64 => F64);
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn range_checks_type_and_bounds_and_nan() {
-        let lo = Value::F64(0.0);
-        let hi = Value::F64(1.0);
-        assert!(Value::F64(0.5).in_range(&lo, &hi));
-        assert!(Value::F64(1.0).in_range(&lo, &hi));
-        assert!(!Value::F64(1.5).in_range(&lo, &hi));
-        assert!(!Value::F64(f64::NAN).in_range(&lo, &hi));
-        assert!(!Value::F32(0.5).in_range(&lo, &hi));
-        assert!(Value::U16(3).in_range(&Value::U16(1), &Value::U16(3)));
-    }
-
-    #[test]
-    fn bits_eq_distinguishes_signed_zero_and_matches_nan() {
-        assert!(Value::F64(f64::NAN).bits_eq(&Value::F64(f64::NAN)));
-        assert!(!Value::F64(0.0).bits_eq(&Value::F64(-0.0)));
-        assert!(Value::U8(3).bits_eq(&Value::U8(3)));
-    }
-}
-
 /// Builds a [`Value`] in a const context from a scalar type name and an expression.
 #[doc(hidden)]
 #[macro_export]
@@ -263,3 +239,27 @@ macro_rules! __const_value {
 }
 #[doc(hidden)]
 pub use __const_value;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_checks_type_and_bounds_and_nan() {
+        let lo = Value::F64(0.0);
+        let hi = Value::F64(1.0);
+        assert!(Value::F64(0.5).in_range(&lo, &hi));
+        assert!(Value::F64(1.0).in_range(&lo, &hi));
+        assert!(!Value::F64(1.5).in_range(&lo, &hi));
+        assert!(!Value::F64(f64::NAN).in_range(&lo, &hi));
+        assert!(!Value::F32(0.5).in_range(&lo, &hi));
+        assert!(Value::U16(3).in_range(&Value::U16(1), &Value::U16(3)));
+    }
+
+    #[test]
+    fn bits_eq_distinguishes_signed_zero_and_matches_nan() {
+        assert!(Value::F64(f64::NAN).bits_eq(&Value::F64(f64::NAN)));
+        assert!(!Value::F64(0.0).bits_eq(&Value::F64(-0.0)));
+        assert!(Value::U8(3).bits_eq(&Value::U8(3)));
+    }
+}

@@ -64,7 +64,6 @@ pub struct Dispatcher {
     pending: heapless::Vec<(u32, u32, PortNum), MAX_PENDING>,
     dispatched: u32,
     errors: u32,
-    refused: u32,
     reported_refused: u32,
 }
 
@@ -90,7 +89,8 @@ impl Component for Dispatcher {
     }
 
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
-        let refused = self.refused.saturating_add(self.cmd_in.dropped());
+        // The queue counts every refused push, through `accept` or an async connection.
+        let refused = self.cmd_in.dropped();
         if refused != self.reported_refused {
             ctx.event(DispatcherEvent::QueueFull { dropped: refused });
             self.reported_refused = refused;
@@ -103,11 +103,7 @@ impl Component for Dispatcher {
 
 impl DispatchService for Dispatcher {
     fn accept(&mut self, port: PortNum, cmd: CommandPacket) -> bool {
-        let ok = self.cmd_in.push((port, cmd));
-        if !ok {
-            self.refused = self.refused.saturating_add(1);
-        }
-        ok
+        self.cmd_in.push((port, cmd))
     }
 
     fn next(&mut self) -> Option<(PortNum, CommandPacket)> {

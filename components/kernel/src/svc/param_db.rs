@@ -115,7 +115,7 @@ impl ParamDb {
             return Err(FileError::BadCrc);
         }
         match postcard::take_from_bytes::<heapless::Vec<(u32, Value), CAPACITY>>(&data[4..]) {
-            Ok((v, rest)) if rest.is_empty() => Ok(v),
+            Ok((v, [])) => Ok(v),
             _ => Err(FileError::Format),
         }
     }
