@@ -4,11 +4,14 @@
 //! hooks through which a topology hands them the bus.
 
 pub mod dispatcher;
+#[cfg(feature = "std")]
+pub mod driver;
 pub mod event_log;
 pub mod health;
 pub mod link;
 pub mod param_db;
 pub mod rate_group;
+pub mod sequencer;
 pub mod tlm_chan;
 
 use crate::bus::{CmdResponse, EventRecord, ParamUpdate, TlmSlot};
