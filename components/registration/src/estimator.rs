@@ -87,10 +87,11 @@ pub enum NoEstimateReason {
         /// lambda_2 / lambda_1.
         lateral_ratio: f64,
     },
-    /// A straight cut whose direction is too far from x_c for the paper's alpha_e.
+    /// A straight cut whose direction is turned from x_c (about z_c) by more than
+    /// `max_cut_yaw_deg`.
     CutNotAlongXc {
-        /// v_c . x_c.
-        alignment: f64,
+        /// The cut's yaw from x_c, atan2(|v_c . y_c|, v_c . x_c) (deg).
+        yaw_deg: f64,
     },
     /// The eigen solver or SVD did not converge within its sweep bound.
     SolverDidNotConverge,
@@ -684,6 +685,12 @@ impl Estimator {
             let (a, b, c) = (dot(w, e[0]), dot(w, e[1]), dot(w, e[2]));
             lam[0] * a * a + lam[1] * b * b + lam[2] * c * c
         };
+        // An angle's 1-sigma from the residual variance per degree of freedom and the variance
+        // along the direction: white noise, plus the model error in quadrature.
+        let model = p.model_error_m;
+        let sigma = |resid_per_dof: f64, var_dir: f64| -> f64 {
+            sqrt(resid_per_dof / var_dir + model * model / (4.0 * var_dir))
+        };
         let nf = n as f64;
         let mut v = e[0];
         if v[0] < 0.0 {
@@ -695,56 +702,63 @@ impl Estimator {
         if normal[2] < 0.0 {
             normal = scale(-1.0, normal);
         }
-        let full = if lam[1] >= p.observe_spread_m * p.observe_spread_m && normal[2] > 0.5 {
+        // The plane fit, if the window is not collinear: the sigmas of both angles.
+        let plane = if lam[1] >= p.observe_spread_m * p.observe_spread_m && normal[2] > 0.5 {
             let wx = normalize(axpy([1.0, 0.0, 0.0], -normal[0], normal));
             let wy = normalize(axpy([0.0, 1.0, 0.0], -normal[1], normal));
             match (wx, wy) {
                 (Some(wx), Some(wy)) => {
                     let dof = (nf - 3.0).max(1.0);
-                    let sa = sqrt(lam[2] / (dof * var_along(wx)));
-                    let sb = sqrt(lam[2] / (dof * var_along(wy)));
-                    if sb.is_finite()
-                        && sa.is_finite()
-                        && sb <= p.observe_max_sigma_deg.to_radians()
-                    {
-                        Some((sa, sb))
-                    } else {
-                        None
-                    }
+                    let sa = sigma(lam[2] / dof, var_along(wx));
+                    let sb = sigma(lam[2] / dof, var_along(wy));
+                    (sa.is_finite() && sb.is_finite()).then_some((sa, sb))
                 }
                 _ => None,
             }
         } else {
             None
         };
+        let gate = p.observe_max_sigma_deg.to_radians();
+        let plane_alpha = atan2(normal[0], normal[2]);
 
-        let (alpha, sigma_a, beta, sigma_b, obs) = if let Some((sa, sb)) = full {
-            let alpha = atan2(normal[0], normal[2]);
-            let beta = atan2(
-                -normal[1],
-                sqrt(normal[0] * normal[0] + normal[2] * normal[2]),
-            );
-            (alpha, sa, Some(beta), Some(sb), Observability::Full)
-        } else {
-            let ratio = lam[1] / lam[0];
-            if ratio > p.max_lateral_ratio {
-                return Update::NoEstimate(NoEstimateReason::AmbiguousDirection {
-                    lateral_ratio: ratio,
-                });
+        // Full when both angles are determined (right after a corner the new side is still
+        // short and one of them rests on a few millimetres); alpha alone from the plane fit when
+        // only it is (a window with some lateral spread, where the paper's alpha of a turned
+        // principal direction would mix in beta); otherwise the paper's straight cut.
+        let (alpha, sigma_a, beta, sigma_b, obs) = match plane {
+            Some((sa, sb)) if sa <= gate && sb <= gate => {
+                let beta = atan2(
+                    -normal[1],
+                    sqrt(normal[0] * normal[0] + normal[2] * normal[2]),
+                );
+                (plane_alpha, sa, Some(beta), Some(sb), Observability::Full)
             }
-            if v[0] < p.min_cut_alignment {
-                return Update::NoEstimate(NoEstimateReason::CutNotAlongXc { alignment: v[0] });
+            Some((sa, _)) if sa <= gate => {
+                normal = [libm::sin(plane_alpha), 0.0, libm::cos(plane_alpha)];
+                (plane_alpha, sa, None, None, Observability::AboutYc)
             }
-            // The paper's alpha_e from v_c, and the normal closest to z_c orthogonal to v_c.
-            let alpha = atan2(-v[2], v[0]);
-            let Some(nrm) = normalize(axpy([0.0, 0.0, 1.0], -v[2], v)) else {
-                return Update::NoEstimate(NoEstimateReason::CutNotAlongXc { alignment: v[0] });
-            };
-            // Only the rotation about y_c is known: report the normal R_y(alpha) z_c.
-            normal = [libm::sin(alpha), 0.0, libm::cos(alpha)];
-            let dof = (nf - 2.0).max(1.0);
-            let sa = sqrt(var_along(nrm) / (dof * lam[0]));
-            (alpha, sa, None, None, Observability::AboutYc)
+            _ => {
+                let ratio = lam[1] / lam[0];
+                if ratio > p.max_lateral_ratio {
+                    return Update::NoEstimate(NoEstimateReason::AmbiguousDirection {
+                        lateral_ratio: ratio,
+                    });
+                }
+                let yaw_deg = atan2(v[1].abs(), v[0]).to_degrees();
+                if yaw_deg.is_nan() || yaw_deg > p.max_cut_yaw_deg {
+                    return Update::NoEstimate(NoEstimateReason::CutNotAlongXc { yaw_deg });
+                }
+                // The paper's alpha_e from v_c, and the normal closest to z_c orthogonal to v_c.
+                let alpha = atan2(-v[2], v[0]);
+                let Some(nrm) = normalize(axpy([0.0, 0.0, 1.0], -v[2], v)) else {
+                    return Update::NoEstimate(NoEstimateReason::CutNotAlongXc { yaw_deg });
+                };
+                // Only the rotation about y_c is known: report the normal R_y(alpha) z_c.
+                normal = [libm::sin(alpha), 0.0, libm::cos(alpha)];
+                let dof = (nf - 2.0).max(1.0);
+                let sa = sigma(var_along(nrm) / dof, lam[0]);
+                (alpha, sa, None, None, Observability::AboutYc)
+            }
         };
 
         let corr_y = correction_velocity(alpha.to_degrees(), p);

@@ -69,12 +69,19 @@ pub struct Params {
     /// Smallest RMS spread along the second principal direction for the full normal to be
     /// declared observable (m). Range (0, 1].
     pub observe_spread_m: f64,
-    /// Largest 1-sigma uncertainty of the rotation about x_c for the full normal to be declared
-    /// observable (deg). Range (0, 90].
+    /// Largest 1-sigma uncertainty of either rotation (about y_c and about x_c) for the full
+    /// normal to be declared observable (deg). Range (0, 90].
     pub observe_max_sigma_deg: f64,
-    /// Largest |cos| deviation: the cutting direction must satisfy v_c . x_c >= this for the
-    /// paper's alpha_e on a straight cut. Range (0, 1].
-    pub min_cut_alignment: f64,
+    /// Largest yaw of a straight cut's direction from x_c, atan2(|v_c . y_c|, v_c . x_c), for
+    /// the paper's alpha_e (deg). A cut turned by psi mixes the rotation about x_c into alpha_e by
+    /// about beta tan(psi), so off-axis windows (e.g. across a corner) give no estimate.
+    /// Range (0, 90].
+    pub max_cut_yaw_deg: f64,
+    /// Unmodelled surface offset (m): blanket thickness and stiffness varying along the path
+    /// shift parts of the window by about this much. Adds model_error / (2 x RMS spread along the
+    /// direction) in quadrature to every angle's white-noise sigma (so also to the observability
+    /// test). Range [0, 0.01].
+    pub model_error_m: f64,
     /// Samples with any |position coordinate| above this are rejected (m). Range (0, 1e9].
     pub max_abs_position_m: f64,
     /// Samples with |f_z| above this are rejected (N). Range (0, 1e9].
@@ -104,8 +111,9 @@ impl Default for Params {
             min_spread_m: 2.0e-3,
             max_lateral_ratio: 0.25,
             observe_spread_m: 3.0e-3,
-            observe_max_sigma_deg: 0.5,
-            min_cut_alignment: 0.5,
+            observe_max_sigma_deg: 0.25,
+            max_cut_yaw_deg: 5.0,
+            model_error_m: 1.0e-4,
             max_abs_position_m: 1.0e5,
             max_abs_force_n: 1.0e4,
             quat_norm_tol: 1.0e-3,
@@ -238,10 +246,16 @@ impl Params {
             "(0, 90] deg",
         )?;
         check(
-            p.min_cut_alignment > 0.0 && p.min_cut_alignment <= 1.0,
-            "min_cut_alignment",
-            p.min_cut_alignment,
-            "(0, 1]",
+            p.max_cut_yaw_deg > 0.0 && p.max_cut_yaw_deg <= 90.0,
+            "max_cut_yaw_deg",
+            p.max_cut_yaw_deg,
+            "(0, 90] deg",
+        )?;
+        check(
+            (0.0..=0.01).contains(&p.model_error_m),
+            "model_error_m",
+            p.model_error_m,
+            "[0, 0.01] m",
         )?;
         check(
             p.max_abs_position_m > 0.0 && p.max_abs_position_m <= 1.0e9,

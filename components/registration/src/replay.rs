@@ -183,6 +183,30 @@ pub fn estimate_json(e: &Estimate) -> String {
     )
 }
 
+/// One estimate with the extensions appended after the documented keys: alpha's sigma, beta
+/// and its sigma (null unless observable), the observability, the normal in the base frame, the
+/// correction about x_c, and the window length.
+pub fn estimate_json_extended(e: &Estimate) -> String {
+    let base = estimate_json(e);
+    let base = base.strip_suffix('}').unwrap_or(&base);
+    let obs = match e.observability {
+        crate::Observability::AboutYc => "about_yc",
+        crate::Observability::Full => "full",
+    };
+    let n = e.normal_base;
+    format!(
+        "{base},\"alpha_sigma_deg\":{},\"beta_deg\":{},\"beta_sigma_deg\":{},\"observability\":\"{obs}\",\"normal_base\":[{},{},{}],\"vel_corr_x_deg_s\":{},\"window_len\":{}}}",
+        num(Some(e.alpha_sigma_rad.to_degrees())),
+        num(e.beta_rad.map(f64::to_degrees)),
+        num(e.beta_sigma_rad.map(f64::to_degrees)),
+        num(Some(n[0])),
+        num(Some(n[1])),
+        num(Some(n[2])),
+        num(Some(e.corr_x_deg_s)),
+        e.window_len,
+    )
+}
+
 /// The summary as the replay's last JSON line, keys in the documented order.
 pub fn summary_json(s: &Summary) -> String {
     format!(

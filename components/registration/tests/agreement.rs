@@ -165,7 +165,11 @@ fn square_ish_planar_windows_and_corners() {
     // ill-conditioned but the normal is not; then long straight stretches and corners.
     let mut g = Gen::new(13, 4f64.to_radians(), -3f64.to_radians(), [0.1, 0.2, 0.3]);
     g.pos_noise = 3e-5;
-    let mut pair = Pair::new(Params::default());
+    // No model error: every planar window counts as observable, so many are compared.
+    let mut pair = Pair::new(Params {
+        model_error_m: 0.0,
+        ..Params::default()
+    });
     for tick in 0..6000 {
         g.dir_c = match (tick / 40) % 4 {
             _ if tick > 3000 && tick < 4500 => [1.0, 0.0, 0.0],
@@ -177,7 +181,7 @@ fn square_ish_planar_windows_and_corners() {
         };
         pair.push(g.step());
     }
-    assert!(pair.full > 1000, "{}", pair.full);
+    assert!(pair.full > 500, "{}", pair.full);
 }
 
 #[test]

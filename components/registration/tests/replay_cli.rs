@@ -94,6 +94,19 @@ fn replay_prints_estimates_and_summary() {
     let l3: Vec<&str> = out3.lines().collect();
     assert!(l3.len() > lines.len());
     assert!(l3[0].contains("\"stiffness_n_per_m\":null"));
+
+    // --extended appends the extensions after the documented keys.
+    let (ok, out4, _) = replay(&[p, "--extended"]);
+    assert!(ok);
+    let l4: Vec<&str> = out4.lines().collect();
+    assert_eq!(l4.len(), lines.len());
+    let base = lines[0].strip_suffix('}').unwrap();
+    assert!(l4[0].starts_with(base), "{}", l4[0]);
+    let v: serde_json::Value = serde_json::from_str(l4[0]).unwrap();
+    assert_eq!(v["observability"], "about_yc");
+    assert!(v["beta_deg"].is_null());
+    assert!(v["alpha_sigma_deg"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["normal_base"].as_array().unwrap().len(), 3);
     std::fs::remove_file(&path).unwrap();
 }
 

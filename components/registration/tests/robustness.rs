@@ -172,8 +172,8 @@ fn cut_along_y_is_not_read_as_alpha() {
     for _ in 0..3000 {
         match est.push(g.step()) {
             Update::Estimate(e) => panic!("estimate {e:?}"),
-            Update::NoEstimate(NoEstimateReason::CutNotAlongXc { alignment }) => {
-                assert!(alignment < 0.1);
+            Update::NoEstimate(NoEstimateReason::CutNotAlongXc { yaw_deg }) => {
+                assert!(yaw_deg > 80.0);
                 reasons += 1;
             }
             _ => {}

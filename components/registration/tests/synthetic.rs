@@ -206,7 +206,10 @@ fn a_corner_makes_the_normal_observable_and_right() {
             if let Update::Estimate(e) = est.push(g.step()) {
                 match e.observability {
                     Observability::AboutYc => {
-                        assert!(tick < 1600, "still collinear at tick {tick}");
+                        // After the corner, until beta is determined too, alpha alone (from
+                        // the plane fit); it must be right.
+                        let ea = (e.alpha_e_rad - alpha).to_degrees();
+                        assert!(ea.abs() < 0.2, "tick {tick}: {ea}");
                         straight += 1;
                     }
                     Observability::Full => {
@@ -238,8 +241,10 @@ fn uncertainty_is_calibrated_on_white_noise() {
         let mut g = Gen::new(1000 + seed, alpha, 0.0, [0.0; 3]);
         g.force_noise = 0.0;
         g.pos_noise = 2e-4;
+        // White noise only: no model error.
         let mut est = Estimator::new(Params {
             compensation: false,
+            model_error_m: 0.0,
             ..Params::default()
         })
         .unwrap();
@@ -338,4 +343,51 @@ fn paper_fit_recovers_k_at_even_speed_and_slope_fit_at_uneven_speed() {
         .map(|k| (k - k_true).abs() / k_true)
         .fold(0.0, f64::max);
     println!("speed_var 0.5 paper fit: worst k error {worst:.4}");
+}
+
+#[test]
+fn a_corner_with_the_cutter_yawed_never_mixes_the_sides() {
+    // As on the patch: cut along x_c, stop, yaw the cutter 90 deg about z_c, cut along the new
+    // x_c. Windows spanning both sides must give either the full normal or nothing: the paper's
+    // straight-cut alpha of a diagonal principal direction would mix in beta.
+    let (alpha, beta) = (6f64.to_radians(), (-4f64).to_radians());
+    for method in both() {
+        let mut g = Gen::new(44, alpha, beta, [0.2, -0.1, 0.0]);
+        g.pos_noise = 5e-5;
+        let mut est = Estimator::new(Params {
+            method,
+            ..Params::default()
+        })
+        .unwrap();
+        let (mut straight, mut full, mut refused) = (0, 0, 0);
+        let speed = g.speed;
+        for tick in 0..5000 {
+            if (1500..1590).contains(&tick) {
+                g.speed = 0.0;
+                g.yaw_cutter(1f64.to_radians());
+            } else {
+                g.speed = speed;
+            }
+            match est.push(g.step()) {
+                Update::Estimate(e) => {
+                    let (ta, tb) = g.truth();
+                    let ea = (e.alpha_e_rad - ta).to_degrees();
+                    assert!(ea.abs() < 0.2, "tick {tick}: alpha error {ea} deg ({e:?})");
+                    if let Some(b) = e.beta_rad {
+                        let eb = (b - tb).to_degrees();
+                        assert!(eb.abs() < 0.2, "tick {tick}: beta error {eb} deg");
+                        full += 1;
+                    } else {
+                        straight += 1;
+                    }
+                }
+                Update::NoEstimate(registration::NoEstimateReason::CutNotAlongXc { .. }) => {
+                    refused += 1
+                }
+                _ => {}
+            }
+        }
+        println!("{method:?}: yawed corner: {straight} straight, {full} full, {refused} refused");
+        assert!(straight > 100 && full > 100 && refused > 10);
+    }
 }

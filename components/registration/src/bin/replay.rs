@@ -5,7 +5,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use registration::replay::{estimate_json, parse_csv, run, summary_json};
+use registration::replay::{estimate_json, estimate_json_extended, parse_csv, run, summary_json};
 use registration::{DistanceMode, Method, Params};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -70,9 +70,12 @@ struct Args {
     /// Largest sigma of the rotation about x_c for the full normal (deg).
     #[arg(long)]
     observe_max_sigma: Option<f64>,
-    /// Smallest v_c . x_c for a straight-cut estimate.
+    /// Largest yaw of a straight cut from x_c (deg).
     #[arg(long)]
-    min_cut_alignment: Option<f64>,
+    max_cut_yaw: Option<f64>,
+    /// Unmodelled surface offset added to the uncertainty (m).
+    #[arg(long)]
+    model_error: Option<f64>,
     /// Reject samples with a |coordinate| above this (m).
     #[arg(long)]
     max_abs_position: Option<f64>,
@@ -85,6 +88,10 @@ struct Args {
     /// Use the O(1) incremental estimator instead of the paper's SVD.
     #[arg(long)]
     incremental: bool,
+    /// Append the extensions to every estimate line (alpha_sigma_deg, beta_deg, beta_sigma_deg,
+    /// observability, normal_base, vel_corr_x_deg_s, window_len) after the documented keys.
+    #[arg(long)]
+    extended: bool,
 }
 
 fn params(a: &Args) -> Params {
@@ -106,7 +113,8 @@ fn params(a: &Args) -> Params {
     set(&mut p.max_lateral_ratio, a.max_lateral_ratio);
     set(&mut p.observe_spread_m, a.observe_spread);
     set(&mut p.observe_max_sigma_deg, a.observe_max_sigma);
-    set(&mut p.min_cut_alignment, a.min_cut_alignment);
+    set(&mut p.max_cut_yaw_deg, a.max_cut_yaw);
+    set(&mut p.model_error_m, a.model_error);
     set(&mut p.max_abs_position_m, a.max_abs_position);
     set(&mut p.max_abs_force_n, a.max_abs_force);
     set(&mut p.quat_norm_tol, a.quat_norm_tol);
@@ -147,8 +155,13 @@ fn main() -> ExitCode {
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     use std::io::Write;
     let mut write_failed = false;
+    let line = if args.extended {
+        estimate_json_extended
+    } else {
+        estimate_json
+    };
     let summary = run(&samples, params(&args), |e| {
-        if writeln!(out, "{}", estimate_json(e)).is_err() {
+        if writeln!(out, "{}", line(e)).is_err() {
             write_failed = true;
         }
     });

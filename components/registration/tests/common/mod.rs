@@ -135,6 +135,11 @@ impl Gen {
         }
     }
 
+    /// Turns the cutter about its own z_c by `angle` (rad).
+    pub fn yaw_cutter(&mut self, angle: f64) {
+        self.q = quat_mul(self.q, quat_axis_angle([0.0, 0.0, 1.0], angle));
+    }
+
     /// The noiseless force at time t.
     pub fn force(&self, t: f64) -> f64 {
         self.f0 + self.f_amp * (2.0 * std::f64::consts::PI * t / self.f_period).sin()
