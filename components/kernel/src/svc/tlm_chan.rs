@@ -5,7 +5,7 @@
 use crate::bus::TlmSlot;
 use crate::component::{Component, ComponentKind, Ctx, Outbox, PortNum};
 use crate::defs::{NoCommands, NoParams};
-use crate::packet::{MAX_TLM_ENTRIES, TlmEntry, TlmPacket};
+use crate::packet::{MAX_PACKET, MAX_TLM_ENTRIES, TlmEntry, TlmPacket};
 use crate::svc::TelemetryService;
 use crate::time::Time;
 
@@ -28,6 +28,12 @@ crate::telemetry! {
         Dropped = 0x02: u32 [on_change],
     }
 }
+
+/// The longest encoding of one telemetry entry (id, time and value as postcard varints).
+const MAX_ENTRY_BYTES: usize = 32;
+/// Bytes available for the entries of one packet: [`MAX_PACKET`] less the longest header
+/// (version, kind, sequence number, time), the body's tag and length, and the CRC.
+const ENTRY_BUDGET: usize = MAX_PACKET - 16 - 2 - 4;
 
 /// Output ports of the telemetry service.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,16 +94,23 @@ impl TelemetryService for TlmChan {
     ) {
         self.due = false;
         let mut pkt = TlmPacket::default();
+        let mut bytes = 0usize;
         for s in slots.filter(|s| s.updated) {
             s.updated = false;
-            if pkt.entries.len() == MAX_TLM_ENTRIES {
-                self.flush(out, core::mem::take(&mut pkt));
-            }
-            let _ = pkt.entries.push(TlmEntry {
+            let entry = TlmEntry {
                 id: s.id,
                 time: s.time,
                 value: s.value,
-            });
+            };
+            // Large values can make 24 entries longer than a packet: split by size too.
+            let mut tmp = [0u8; MAX_ENTRY_BYTES];
+            let size = postcard::to_slice(&entry, &mut tmp).map_or(MAX_ENTRY_BYTES, |b| b.len());
+            if pkt.entries.len() == MAX_TLM_ENTRIES || bytes + size > ENTRY_BUDGET {
+                self.flush(out, core::mem::take(&mut pkt));
+                bytes = 0;
+            }
+            bytes += size;
+            let _ = pkt.entries.push(entry);
         }
         if !pkt.entries.is_empty() {
             self.flush(out, pkt);
