@@ -8,6 +8,12 @@ cd "$(dirname "$0")/.."
 LCM_VERSION="${LCM_VERSION:-1.5.3}"
 VENV=.venv
 
+# The wheel's native tools (lcm-logger, lcm-logplayer, liblcm) link the system GLib.
+if ! ldconfig -p 2>/dev/null | grep -q 'libglib-2.0.so.0'; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libglib2.0-0
+fi
+
 have_ref() {
     [ -x "$VENV/bin/python" ] &&
         "$VENV/bin/python" -c 'import lcm' >/dev/null 2>&1 &&
