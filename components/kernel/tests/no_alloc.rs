@@ -1,0 +1,139 @@
+//! After start-up, the run path allocates nothing: a counting global allocator watches
+//! 10 000 rate-group ticks of the test deployment while commands come up the link
+//! (through the deframer), and components emit events and telemetry that the framer
+//! encodes into packets for the ground. It also runs a sequence. Its own test binary, so
+//! the allocator sees only this test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use common::*;
+use kernel::svc::sequencer::Sequencer;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    /// Counting is on for this thread only (the test harness's threads may allocate).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: the caller's contract is the system allocator's.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: as above.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count_allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCATIONS.load(Ordering::Relaxed) - before)
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let (v, n) = count_allocations(|| vec![1u8; 10]);
+    assert_eq!(v.len(), 10);
+    assert!(n >= 1, "the counting allocator works");
+}
+
+#[test]
+fn ten_thousand_ticks_with_commands_events_telemetry_and_packets_allocate_nothing() {
+    // Start-up: may allocate (sequence parsing, boxes, frames encoded for the uplink).
+    let seq = Sequencer::from_text(
+        "R0 toy.SET 1\nR0.1 toy.GAIN_PRM_SET 3.5\nR0.1 toy.SET 2\n",
+        TestDeployment::INSTANCES,
+    );
+    let mut d = deployment(seq, None);
+    d.timer = kernel::svc::driver::monotonic_ns;
+    d.start();
+    let set: Vec<Vec<u8>> = (0..100u32)
+        .map(|i| frame(TOY_SET, i, &postcard::to_allocvec(&(i % 100,)).unwrap()))
+        .collect();
+    let mut bad = frame(TOY_SET, 7, &[5]);
+    bad[2] ^= 0x01; // a corrupt packet
+    let malformed = frame(TOY_SET, 8, &[0xff, 0xff, 0xff]); // FORMAT_ERROR
+    let run = frame(SEQ_RUN, 1000, &[]);
+    let unknown = frame(0x0009_0000, 1001, &[]);
+    d.run(100);
+    let frames_before = d.ground.comp.frames;
+    let sets_before = d.toy.comp.sets;
+
+    let ((), allocations) = count_allocations(|| {
+        for k in 0..10_000usize {
+            if k % 10 == 0 {
+                // A command up the link: decoded, dispatched, run, answered, framed.
+                d.uplink(&set[(k / 10) % set.len()]);
+            }
+            if k % 1000 == 0 {
+                d.uplink(&bad);
+                d.uplink(&malformed);
+                d.uplink(&unknown);
+                d.uplink(&run);
+            }
+            d.run(1);
+        }
+    });
+
+    // It did the work it claims...
+    assert_eq!(d.toy.comp.sets - sets_before, 1000 + 2 * 10);
+    assert_eq!(d.toy.comp.gain, 3.5, "the sequence ran");
+    assert!(
+        d.ground.comp.tlm_packets >= 100,
+        "telemetry was packed and framed"
+    );
+    assert!(
+        d.ground.comp.frames - frames_before > 3000,
+        "events and responses went down"
+    );
+    assert!(d.ground_events_named("toy.VALUE_SET").len() > 10);
+    d.run(100); // one more packing of the telemetry, outside the count
+    assert_eq!(
+        d.ground_tlm("deframer.REFUSED"),
+        Some(kernel::Value::U32(10))
+    );
+    assert_eq!(d.ground_tlm("seq.COMPLETED"), Some(kernel::Value::U32(10)));
+    assert_eq!(d.ground.comp.bad, 0);
+    assert_eq!(d.bus.total_dropped(), 0, "nothing was dropped either");
+    // ...without a single allocation.
+    assert_eq!(allocations, 0);
+}
