@@ -160,15 +160,6 @@ const fn lim(min: f64, max: f64) -> JointLimit {
 #[allow(clippy::approx_constant)]
 pub const HOME: JointVector = [0.0, -1.9, 0.0, 3.14, 0.0, 0.0, 0.0];
 
-#[inline]
-fn dh_pose(p: &DhParam, (sa, ca): (f64, f64), theta: f64) -> Pose {
-    let (st, ct) = (theta + p.theta_offset).sin_cos();
-    Pose {
-        r: Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
-        p: Vector3::new(p.a * ct, p.a * st, p.d),
-    }
-}
-
 impl WamModel {
     /// A model from its DH rows (joints 1..7), the toolplate row, the limits and the tool.
     pub fn new(
@@ -257,18 +248,44 @@ impl WamModel {
 
     /// Forward kinematics with every frame needed for the Jacobian and the sensor.
     pub fn fk_frames(&self, q: &JointVector) -> FkFrames {
-        let mut t = Pose::identity();
+        self.fk_frames_trig(&self.joint_trig(q))
+    }
+
+    /// `(sin, cos)` of every joint angle plus its offset, as [`WamModel::fk_frames_trig`]
+    /// takes them.
+    pub fn joint_trig(&self, q: &JointVector) -> [(f64, f64); N_JOINTS] {
+        let mut t = [(0.0, 1.0); N_JOINTS];
+        for i in 0..N_JOINTS {
+            t[i] = (q[i] + self.dh[i].theta_offset).sin_cos();
+        }
+        t
+    }
+
+    /// Forward kinematics from the sines and cosines of `q_i + theta_offset_i` (lets a caller
+    /// that tracks them incrementally skip the trigonometry).
+    pub fn fk_frames_trig(&self, trig: &[(f64, f64); N_JOINTS]) -> FkFrames {
+        let mut r = Matrix3::identity();
+        let mut p = Vector3::zeros();
         let mut axis = [Vector3::zeros(); N_JOINTS];
         let mut origin = [Vector3::zeros(); N_JOINTS];
         for i in 0..N_JOINTS {
-            axis[i] = t.r.column(2).into_owned();
-            origin[i] = t.p;
-            t = t.mul(&dh_pose(&self.dh[i], self.twist[i], q[i]));
+            axis[i] = r.column(2).into_owned();
+            origin[i] = p;
+            let (st, ct) = trig[i];
+            Self::chain(&mut r, &mut p, &self.dh[i], self.twist[i], st, ct);
         }
-        let flange = t.mul(&dh_pose(&self.toolplate, self.twist[N_JOINTS], 0.0));
+        let (st, ct) = self.toolplate.theta_offset.sin_cos();
+        Self::chain(
+            &mut r,
+            &mut p,
+            &self.toolplate,
+            self.twist[N_JOINTS],
+            st,
+            ct,
+        );
         let sensor = Pose {
-            r: flange.r,
-            p: flange.p + flange.r.column(2) * self.tool.sensor_offset_m,
+            r,
+            p: p + r.column(2) * self.tool.sensor_offset_m,
         };
         let tip = Pose {
             r: sensor.r * ToolTransform::r_sensor_cutter(),
@@ -280,6 +297,29 @@ impl WamModel {
             sensor,
             tip,
         }
+    }
+
+    /// `(r, p) <- (r, p) * Rz(theta) Tz(d) Tx(a) Rx(alpha)`, by columns.
+    #[inline(always)]
+    fn chain(
+        r: &mut Matrix3<f64>,
+        p: &mut Vector3<f64>,
+        row: &DhParam,
+        (sa, ca): (f64, f64),
+        st: f64,
+        ct: f64,
+    ) {
+        let c0 = r.column(0).into_owned();
+        let c1 = r.column(1).into_owned();
+        let c2 = r.column(2).into_owned();
+        let n0 = c0 * ct + c1 * st;
+        let n1 = c1 * ct - c0 * st;
+        *p += n0 * row.a + c2 * row.d;
+        let m1 = n1 * ca + c2 * sa;
+        let m2 = c2 * ca - n1 * sa;
+        r.set_column(0, &n0);
+        r.set_column(1, &m1);
+        r.set_column(2, &m2);
     }
 
     /// Pose of the cutter frame (tip) in the base frame.

@@ -117,13 +117,14 @@ pub fn run_scenario(
         ..RunSummary::default()
     };
     let (mut sum_f, mut sum_f2) = (0.0, 0.0);
-    let mut last_p = sim.truth().tip.p;
+    let mut tr = sim.truth();
+    let mut last_p = tr.tip.p;
     let limits = sim.nominal_model().limits;
     for _ in 0..n_steps {
         let t = sim.time_s();
-        let cmd = drv.update(t, sim.joint_state(), sim.ft_raw(), sim.truth().alpha_deg);
+        let cmd = drv.update(t, sim.joint_state(), sim.ft_raw(), tr.alpha_deg);
         sim.step(&cmd).map_err(RunError::Sim)?;
-        let tr = sim.truth();
+        tr = sim.truth();
         let t = sim.time_s();
         if tr.dig_in {
             s.dig_in_ticks += 1;
@@ -195,7 +196,7 @@ pub fn run_scenario(
             }
         }
     }
-    s.alpha_end_deg = sim.truth().alpha_deg;
+    s.alpha_end_deg = tr.alpha_deg;
     s.sim_seconds = sim.time_s();
     s.steps = sim.steps();
     if s.contact_ticks > 0 {

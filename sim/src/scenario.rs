@@ -382,7 +382,7 @@ impl Default for DriverSpec {
         Self {
             approach_height_m: 0.003,
             tare_s: 0.3,
-            admittance_gain: 0.004,
+            admittance_gain: 0.006,
             max_normal_speed_mps: 0.02,
             orientation_gain: 4.0,
             oracle_correction: None,

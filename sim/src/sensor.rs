@@ -63,7 +63,10 @@ impl Jr3Scaling {
         let mut sat = [false; 6];
         let fs = f64::from(COUNTS_FULL_SCALE);
         for i in 0..6 {
-            let x = (w[i] * self.sign[i] / self.lsb(i)).round();
+            // Round half to even with the 1.5 * 2^52 trick (cheap, exact in this range).
+            const MAGIC: f64 = 6_755_399_441_055_744.0;
+            let x = (w[i] * self.sign[i] / self.lsb(i)).clamp(-1e9, 1e9);
+            let x = (x + MAGIC) - MAGIC;
             let x = if x.is_nan() { 0.0 } else { x };
             if x >= fs {
                 c[i] = COUNTS_FULL_SCALE as i16;

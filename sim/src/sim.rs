@@ -191,8 +191,21 @@ pub struct Sim {
     sensor_every: u32,
     dt: f64,
     start_q: JointVector,
-    truth: Truth,
+    raw: RawTruth,
+    trig: [(f64, f64); N_JOINTS],
+    trig_q: JointVector,
+    trig_age: u32,
     seed: u64,
+}
+
+/// What the step stores for [`Sim::truth`], which derives the rest on demand.
+#[derive(Debug, Clone, Copy)]
+struct RawTruth {
+    tip: Pose,
+    contact: ContactResult,
+    load: [f64; 6],
+    sat: [bool; N_JOINTS],
+    lim: [bool; N_JOINTS],
 }
 
 /// Quantize to encoder steps (round half to even by the 1.5 * 2^52 trick: exact and cheap for
@@ -294,27 +307,16 @@ impl Sim {
             sensor_every: substeps / per_ms.max(1),
             dt: TICK_S / f64::from(substeps),
             start_q,
-            truth: Truth {
-                t_s: 0.0,
-                q: start_q,
-                qd: [0.0; N_JOINTS],
+            raw: RawTruth {
                 tip: Pose::identity(),
-                contact_force: [0.0; 3],
-                normal_force_n: 0.0,
-                friction_force_n: 0.0,
-                penetration_m: 0.0,
-                k_local_n_per_m: 0.0,
-                in_contact: false,
-                dig_in: false,
-                slipping: false,
-                alpha_deg: 0.0,
-                beta_deg: 0.0,
-                plate_normal: [0.0; 3],
-                sensor_load: [0.0; 6],
-                sensor_drift: [0.0; 6],
-                torque_saturated: [false; N_JOINTS],
-                at_limit: [false; N_JOINTS],
+                contact: ContactResult::default(),
+                load: [0.0; 6],
+                sat: [false; N_JOINTS],
+                lim: [false; N_JOINTS],
             },
+            trig: [(0.0, 1.0); N_JOINTS],
+            trig_q: start_q,
+            trig_age: 0,
             seed: sc.run.seed,
         };
         sim.reset_joints(&start_q);
@@ -346,7 +348,10 @@ impl Sim {
             qd: [0.0; N_JOINTS],
         };
         // One zero-length evaluation for the truth and a first sensor sample.
-        let frames = self.truth_model.fk_frames(&self.q);
+        self.trig = self.truth_model.joint_trig(&self.q);
+        self.trig_q = self.q;
+        self.trig_age = 0;
+        let frames = self.truth_model.fk_frames_trig(&self.trig);
         let c = self.plate.contact(&frames.tip.p, &Vector3::zeros());
         let load = self.sensor_load(&frames, &c.force);
         self.sensor.sample(&load, &mut self.noise);
@@ -376,28 +381,40 @@ impl Sim {
         sat: [bool; N_JOINTS],
         lim: [bool; N_JOINTS],
     ) {
-        let n = self.plate.normal();
-        self.truth = Truth {
-            t_s: self.t_s,
-            q: self.q,
-            qd: self.qd,
+        self.raw = RawTruth {
             tip: frames.tip,
-            contact_force: [c.force.x, c.force.y, c.force.z],
-            normal_force_n: c.normal_n,
-            friction_force_n: c.tangential_n,
-            penetration_m: c.penetration_m,
-            k_local_n_per_m: c.k_local,
-            in_contact: c.in_contact,
-            dig_in: c.dig_in,
-            slipping: c.slipping,
-            alpha_deg: self.plate.alpha_deg(&frames.tip.r),
-            beta_deg: self.plate.beta_deg(&frames.tip.r),
-            plate_normal: [n.x, n.y, n.z],
-            sensor_load: *load,
-            sensor_drift: self.sensor.drift(),
-            torque_saturated: sat,
-            at_limit: lim,
+            contact: *c,
+            load: *load,
+            sat,
+            lim,
         };
+    }
+
+    /// Sines and cosines of the truth joint angles, tracked incrementally (angle-addition with
+    /// a series for the small per-tick increment), recomputed exactly every 1000 ticks or after
+    /// a large jump.
+    fn update_trig(&mut self) {
+        self.trig_age += 1;
+        if self.trig_age >= 1000 {
+            self.trig_age = 0;
+            self.trig = self.truth_model.joint_trig(&self.q);
+            self.trig_q = self.q;
+            return;
+        }
+        for i in 0..N_JOINTS {
+            let d = self.q[i] - self.trig_q[i];
+            if d.abs() > 0.02 {
+                let off = self.truth_model.dh()[i].theta_offset;
+                self.trig[i] = (self.q[i] + off).sin_cos();
+            } else {
+                let d2 = d * d;
+                let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
+                let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0);
+                let (s0, c0) = self.trig[i];
+                self.trig[i] = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+            }
+        }
+        self.trig_q = self.q;
     }
 
     /// Advance one flight tick (1 ms) with the given servo set-points. A command with a NaN,
@@ -406,7 +423,8 @@ impl Sim {
     pub fn step(&mut self, cmd: &JointCommand) -> Result<(), SimError> {
         check_command(&self.truth_model, cmd)?;
         self.cmd = *cmd;
-        let frames = self.truth_model.fk_frames(&self.q);
+        self.update_trig();
+        let frames = self.truth_model.fk_frames_trig(&self.trig);
         let jac = WamModel::jacobian_from(&frames);
         let q0 = self.q;
         let p0 = frames.tip.p;
@@ -500,9 +518,32 @@ impl Sim {
         self.sensor.latest()
     }
 
-    /// Ground truth after the latest step.
-    pub fn truth(&self) -> &Truth {
-        &self.truth
+    /// Ground truth after the latest step (derived on demand: call it once per tick).
+    pub fn truth(&self) -> Truth {
+        let r = &self.raw;
+        let c = &r.contact;
+        let n = self.plate.normal();
+        Truth {
+            t_s: self.t_s,
+            q: self.q,
+            qd: self.qd,
+            tip: r.tip,
+            contact_force: [c.force.x, c.force.y, c.force.z],
+            normal_force_n: c.normal_n,
+            friction_force_n: c.tangential_n,
+            penetration_m: c.penetration_m,
+            k_local_n_per_m: c.k_local,
+            in_contact: c.in_contact,
+            dig_in: c.dig_in,
+            slipping: c.slipping,
+            alpha_deg: self.plate.alpha_deg(&r.tip.r),
+            beta_deg: self.plate.beta_deg(&r.tip.r),
+            plate_normal: [n.x, n.y, n.z],
+            sensor_load: r.load,
+            sensor_drift: self.sensor.drift(),
+            torque_saturated: r.sat,
+            at_limit: r.lim,
+        }
     }
 
     /// The nominal kinematic model (what the flight side should use).
@@ -563,5 +604,40 @@ pub fn start_pose(sc: &Scenario, plate: &Plate) -> Pose {
     Pose {
         r: plate.nominal.r,
         p: plate.nominal.p + n * (sc.blanket.thickness_m + sc.driver.approach_height_m),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn incremental_joint_trig_stays_equal_to_the_exact_one() {
+        let text = "[run]\nname = \"t\"\nseed = 1\nduration_s = 5.0\n[plate]\norigin_m = [0.55, -0.14, -0.05]\ncut_heading_deg = 90.0\n[operator]\n[[operator.segment]]\nduration_s = 1.0\n";
+        let sc = Scenario::from_toml_str(text).unwrap();
+        let mut sim = Sim::new(&sc).unwrap();
+        let q0 = *sim.start_q();
+        let mut worst: f64 = 0.0;
+        for k in 0..2500 {
+            let t = k as f64 * 1e-3;
+            let mut cmd = JointCommand {
+                q: q0,
+                qd: [0.0; N_JOINTS],
+            };
+            for i in 0..N_JOINTS {
+                cmd.q[i] = q0[i] + 0.2 * (1.0 - (3.0 * t).cos());
+            }
+            sim.step(&cmd).unwrap();
+            let exact = sim.truth_model.joint_trig(&sim.trig_q);
+            for i in 0..N_JOINTS {
+                worst = worst.max((sim.trig[i].0 - exact[i].0).abs());
+                worst = worst.max((sim.trig[i].1 - exact[i].1).abs());
+            }
+        }
+        assert!(worst < 1e-13, "incremental trig drifted by {worst}");
+        // And the truth pose is the exact FK up to the within-tick linearisation.
+        let tr = sim.truth();
+        let fk = sim.truth_model().fk(&tr.q);
+        assert!((tr.tip.p - fk.p).norm() < 1e-6);
     }
 }

@@ -31,7 +31,7 @@ fn static_press_gives_f_equal_k_delta() {
         let mut sim = Sim::new(&sc).unwrap();
         let mut drv = ReferenceDriver::new(&sc, &sim);
         drive(&mut sim, &mut drv, 4000);
-        let tr = *sim.truth();
+        let tr = sim.truth();
         assert!(tr.in_contact && !tr.dig_in);
         // Settled: the damping term is negligible, so F = k * delta.
         let kd = tr.k_local_n_per_m * tr.penetration_m;
@@ -194,7 +194,7 @@ fn commands_outside_limits_or_not_finite_are_rejected_and_not_integrated() {
     let mut sim = Sim::new(&sc).unwrap();
     let hold = *sim.command();
     sim.step(&hold).unwrap();
-    let before = *sim.truth();
+    let before = sim.truth();
     let steps = sim.steps();
     let limits = sim.nominal_model().limits;
     let mut bad = Vec::new();
@@ -237,7 +237,7 @@ fn commands_outside_limits_or_not_finite_are_rejected_and_not_integrated() {
             "a refused command must not advance time"
         );
         assert_eq!(
-            *sim.truth(),
+            sim.truth(),
             before,
             "a refused command must not change the state"
         );
