@@ -340,6 +340,15 @@ impl Lcm {
         }
     }
 
+    /// Partial messages and bytes held by udpm reassembly now (0 for memq); never more
+    /// than the [`Limits`] the instance was opened with.
+    pub fn reassembly_usage(&self) -> (usize, usize) {
+        match &self.receiver {
+            Receiver::Udpm(r) => (r.reasm.buffers(), r.reasm.buffered_bytes()),
+            Receiver::Memq(_) => (0, 0),
+        }
+    }
+
     /// Messages waiting in the memq queue (0 for udpm).
     pub fn queued(&self) -> usize {
         match &self.receiver {

@@ -2,6 +2,7 @@
 //! lcm-gen, lcm-logger, lcm-logplayer), installed in .venv by scripts/setup-interop.sh.
 //! These tests fail (they do not skip) when it is missing. The udpm ones must run inside a
 //! private network namespace: `scripts/netns.sh cargo test -p lcm --offline`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may
 
 mod common;
 
@@ -29,8 +30,8 @@ fn reference_publisher_to_ours_small_and_fragmented() {
     lcm.subscribe("REF\\..*").unwrap();
     let s = script("ref_pub.py");
     let specs = [
-        format!("REF.SMALL:100"),
-        format!("OTHER:50"),
+        "REF.SMALL:100".to_string(),
+        "OTHER:50".to_string(),
         format!("REF.BIG:{BIG}"),
     ];
     let mut args = vec![s.to_str().unwrap(), u.as_str()];

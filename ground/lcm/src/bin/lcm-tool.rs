@@ -73,6 +73,12 @@ fn hex_prefix(b: &[u8]) -> String {
     b.iter().take(16).map(|x| format!("{x:02x}")).collect()
 }
 
+/// A JSON string literal (keys are written in the documented order, so lines are built
+/// by hand; values go through serde_json for escaping).
+fn json_str(s: &str) -> String {
+    serde_json::Value::from(s).to_string()
+}
+
 /// The bytes `publish --size N` sends.
 fn pattern(n: usize) -> Vec<u8> {
     (0..n).map(|i| (i % 251) as u8).collect()
@@ -108,12 +114,13 @@ fn run(cli: Cli) -> Result<(), String> {
                 };
                 let mut line = None;
                 lcm.recv_with(left, |m| {
-                    line = Some(serde_json::json!({
-                        "channel": m.channel,
-                        "bytes": m.data.len(),
-                        "hex_prefix": hex_prefix(m.data),
-                        "recv_utime": m.recv_utime,
-                    }));
+                    line = Some(format!(
+                        "{{\"channel\":{},\"bytes\":{},\"hex_prefix\":\"{}\",\"recv_utime\":{}}}",
+                        json_str(m.channel),
+                        m.data.len(),
+                        hex_prefix(m.data),
+                        m.recv_utime
+                    ));
                 })
                 .map_err(|e| e.to_string())?;
                 if let Some(l) = line {
@@ -148,13 +155,14 @@ fn run(cli: Cli) -> Result<(), String> {
             loop {
                 match r.next_event() {
                     Ok(Some(ev)) => {
-                        let l = serde_json::json!({
-                            "event": ev.eventnum,
-                            "utime": ev.utime,
-                            "channel": ev.channel,
-                            "bytes": ev.data.len(),
-                            "hex_prefix": hex_prefix(&ev.data),
-                        });
+                        let l = format!(
+                            "{{\"event\":{},\"utime\":{},\"channel\":{},\"bytes\":{},\"hex_prefix\":\"{}\"}}",
+                            ev.eventnum,
+                            ev.utime,
+                            json_str(&ev.channel),
+                            ev.data.len(),
+                            hex_prefix(&ev.data)
+                        );
                         writeln!(out, "{l}").map_err(|e| e.to_string())?;
                     }
                     Ok(None) => return Ok(()),

@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests: the network-namespace guard, the reference
 //! implementation's paths, and the payload pattern both sides compute.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
