@@ -289,6 +289,9 @@ pub struct Estimator {
     active: Sums,
     shadow: Sums,
     shadow_on: bool,
+    /// The incremental method's last eigenvectors (base frame), a warm start for the next
+    /// solve: the window changes by one sample, so the rotated covariance is nearly diagonal.
+    warm: Option<[V3; 3]>,
     work: [V3; MAX_WINDOW],
     counters: Counters,
 }
@@ -322,6 +325,7 @@ impl Estimator {
             active: Sums::new([0.0; 3]),
             shadow: Sums::new([0.0; 3]),
             shadow_on: false,
+            warm: None,
             work: [[0.0; 3]; MAX_WINDOW],
             counters: Counters::default(),
         })
@@ -348,6 +352,7 @@ impl Estimator {
 
     /// Empties the window (the counters are kept).
     pub fn reset(&mut self) {
+        self.warm = None;
         self.head = 0;
         self.len = 0;
         self.last_t = None;
@@ -384,6 +389,7 @@ impl Estimator {
     }
 
     fn rebuild(&mut self) {
+        self.warm = None;
         self.shadow_on = false;
         if self.len == 0 {
             self.active = Sums::new([0.0; 3]);
@@ -628,7 +634,9 @@ impl Estimator {
             Method::Incremental => {
                 let dec = self.decide(self.active.pair_stats());
                 let cov = self.active.covariance(dec.c);
-                (dec, sym_eigen3(&cov))
+                let eig = eigen_warm(&cov, self.warm);
+                self.warm = eig.map(|(_, v)| v);
+                (dec, eig)
             }
             Method::Svd => {
                 let pairs = (1..n).map(|i| self.get(i).w);
@@ -786,6 +794,29 @@ impl Estimator {
             eigenvalues_m2: lam,
         })
     }
+}
+
+/// Eigen decomposition of the symmetric `c`, warm-started from the orthonormal basis `warm` if
+/// given: Jacobi runs on `W^T c W` (nearly diagonal when `c` changed little), the result is
+/// mapped back and re-orthonormalised (Gram-Schmidt) so rounding cannot accumulate.
+fn eigen_warm(c: &[[f64; 3]; 3], warm: Option<[V3; 3]>) -> Option<([f64; 3], [V3; 3])> {
+    let Some(w) = warm else {
+        return sym_eigen3(c);
+    };
+    let cw = |v: V3| -> V3 { [dot(c[0], v), dot(c[1], v), dot(c[2], v)] };
+    let cwv = [cw(w[0]), cw(w[1]), cw(w[2])];
+    let mut b = [[0.0; 3]; 3];
+    for (i, row) in b.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = dot(w[i], cwv[j]);
+        }
+    }
+    let (vals, y) = sym_eigen3(&b)?;
+    let map = |k: usize| -> V3 { axpy(axpy(scale(y[k][0], w[0]), y[k][1], w[1]), y[k][2], w[2]) };
+    let e0 = normalize(map(0))?;
+    let e1 = normalize(axpy(map(1), -dot(map(1), e0), e0))?;
+    let e2 = crate::math::cross(e0, e1);
+    Some((vals, [e0, e1, e2]))
 }
 
 /// The largest number of sweeps any solver in [`Estimator::push`] runs.
