@@ -1,0 +1,921 @@
+//! The hybrid controller component: its inputs (stored as they arrive), the mode machine, the
+//! safety checks, the commanded-pose integration and the damped least-squares step to joint
+//! targets, run once per 1 kHz cycle in [`Component::schedule`].
+
+use crate::defs::{
+    Cause, ControllerCmd, ControllerEvent, ControllerParam, ControllerTlm, DigInSource, Mode,
+};
+use crate::law::{ForceGains, ForceLaw, ForceProfile, fixture, limit_rates, null_space};
+use crate::model::{Pose, WamModel, pose_error, rate_solve};
+use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
+use kernel::{CmdStatus, Component, ComponentKind, ParamSet};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3, Vector6};
+use wam::{
+    ArmState, Correction, JointTarget, Joints, MotionSetpoint, N_JOINTS, Wrench, all_finite,
+};
+
+/// The control period (s): the controller runs in the 1 kHz rate group and integrates with it.
+pub const PERIOD_S: f64 = 1e-3;
+
+/// Output ports of the controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ControllerOut {
+    /// The joint targets, every cycle once a valid arm state arrived.
+    Target(PortNum, JointTarget),
+}
+
+/// The parameter values in use.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Params {
+    kp: f64,
+    ki: f64,
+    integral_limit: f64,
+    max_normal_speed: f64,
+    ff_stiffness: f64,
+    force_limit: f64,
+    contact_threshold: f64,
+    contact_lost_force: f64,
+    contact_lost_time: f64,
+    approach_speed: f64,
+    approach_max: f64,
+    retract_speed: f64,
+    retract_distance: f64,
+    fixture_k: f64,
+    fixture_half_width: f64,
+    max_cut_speed: f64,
+    max_yaw_rate: f64,
+    max_corr_rate: f64,
+    pose_gain: f64,
+    dls_damping: f64,
+    comfort_gain: f64,
+    limit_gain: f64,
+    limit_zone: f64,
+    limit_margin: f64,
+    max_joint_speed: f64,
+    mu: f64,
+    fc: f64,
+    dig_in_margin: f64,
+    dig_in_time: f64,
+    stall_ratio: f64,
+    stall_min_speed: f64,
+    stall_force_rise: f64,
+    stall_time: f64,
+    jog_speed: f64,
+    jog_max: f64,
+}
+
+impl Params {
+    fn apply(&mut self, p: ControllerParam) {
+        use ControllerParam as P;
+        match p {
+            P::ForceKp(v) => self.kp = v,
+            P::ForceKi(v) => self.ki = v,
+            P::IntegralLimit(v) => self.integral_limit = v,
+            P::MaxNormalSpeed(v) => self.max_normal_speed = v,
+            P::FfStiffness(v) => self.ff_stiffness = v,
+            P::ForceLimit(v) => self.force_limit = v,
+            P::ContactThreshold(v) => self.contact_threshold = v,
+            P::ContactLostForce(v) => self.contact_lost_force = v,
+            P::ContactLostTime(v) => self.contact_lost_time = v,
+            P::ApproachSpeed(v) => self.approach_speed = v,
+            P::ApproachMaxDistance(v) => self.approach_max = v,
+            P::RetractSpeed(v) => self.retract_speed = v,
+            P::RetractDistance(v) => self.retract_distance = v,
+            P::FixtureStiffness(v) => self.fixture_k = v,
+            P::FixtureHalfWidth(v) => self.fixture_half_width = v,
+            P::MaxCutSpeed(v) => self.max_cut_speed = v,
+            P::MaxYawRate(v) => self.max_yaw_rate = v,
+            P::MaxCorrectionRate(v) => self.max_corr_rate = v,
+            P::PoseGain(v) => self.pose_gain = v,
+            P::DlsDamping(v) => self.dls_damping = v,
+            P::ComfortGain(v) => self.comfort_gain = v,
+            P::LimitGain(v) => self.limit_gain = v,
+            P::LimitZone(v) => self.limit_zone = v,
+            P::LimitMargin(v) => self.limit_margin = v,
+            P::MaxJointSpeed(v) => self.max_joint_speed = v,
+            P::FrictionMu(v) => self.mu = v,
+            P::FrictionFc(v) => self.fc = v,
+            P::DigInMargin(v) => self.dig_in_margin = v,
+            P::DigInTime(v) => self.dig_in_time = v,
+            P::StallRatio(v) => self.stall_ratio = v,
+            P::StallMinSpeed(v) => self.stall_min_speed = v,
+            P::StallForceRise(v) => self.stall_force_rise = v,
+            P::StallTime(v) => self.stall_time = v,
+            P::JogSpeed(v) => self.jog_speed = v,
+            P::JogMax(v) => self.jog_max = v,
+        }
+    }
+
+    fn defaults() -> Self {
+        let mut p = Params::default();
+        for (i, d) in ControllerParam::DEFS.iter().enumerate() {
+            if let Some(v) = ControllerParam::from_value(i, &d.default) {
+                p.apply(v);
+            }
+        }
+        p
+    }
+
+    fn gains(&self) -> ForceGains {
+        ForceGains {
+            kp: self.kp,
+            ki: self.ki,
+            integral_limit: self.integral_limit,
+            max_speed: self.max_normal_speed,
+            ff_stiffness: self.ff_stiffness,
+        }
+    }
+}
+
+/// A jog in progress.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Jog {
+    goal: Vector3<f64>,
+    d: [f64; 3],
+    token: CmdToken,
+}
+
+/// What the twist computation of one cycle produced (cutter frame), for telemetry.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct CycleTlm {
+    v: [f64; 3],
+    w: [f64; 3],
+    corr: [f64; 2],
+    fd: f64,
+    integral_term: f64,
+    lateral: f64,
+    ik_err: f64,
+}
+
+/// The hybrid position/force controller (see the crate docs).
+#[derive(Clone, Debug)]
+pub struct HybridController {
+    model: WamModel,
+    limits: [(f64, f64); N_JOINTS],
+    p: Params,
+    // Latest inputs.
+    arm: ArmState,
+    arm_seen: bool,
+    wrench: Wrench,
+    motion: MotionSetpoint,
+    corr: Correction,
+    dig_in_reported: bool,
+    // State.
+    mode: Mode,
+    initialised: bool,
+    q_target: Joints,
+    qd_target: Joints,
+    comfort: Joints,
+    p_cmd: Vector3<f64>,
+    r_cmd: UnitQuaternion<f64>,
+    force: ForceLaw,
+    profile: ForceProfile,
+    correction_enabled: bool,
+    half_width: f64,
+    cut_speed: f64,
+    cut_length: f64,
+    cut_distance: f64,
+    line_p0: Vector3<f64>,
+    approach_dist: f64,
+    retract_goal: f64,
+    retract_dist: f64,
+    jog: Option<Jog>,
+    low_force_s: f64,
+    friction_s: f64,
+    stall_s: f64,
+    arm_bad: bool,
+    wrench_bad: bool,
+    clamps: u32,
+    last_clamp: Option<(usize, f64)>,
+    tlm: CycleTlm,
+}
+
+fn arm_finite(a: &ArmState) -> bool {
+    all_finite(&a.q)
+        && all_finite(&a.qd)
+        && all_finite(a.tip_p.as_slice())
+        && all_finite(a.tip_r.as_slice())
+        && all_finite(a.jacobian.as_slice())
+}
+
+fn wrench_ok(w: &Wrench) -> bool {
+    w.valid && all_finite(w.f.as_slice()) && all_finite(w.m.as_slice())
+}
+
+impl HybridController {
+    /// A controller using `model` (the nominal kinematic model) with every parameter at its
+    /// default, in IDLE, desired force 5 N, correction enabled.
+    pub fn new(model: WamModel) -> Self {
+        let p = Params::defaults();
+        let mut limits = [(0.0, 0.0); N_JOINTS];
+        for (l, m) in limits.iter_mut().zip(model.limits.iter()) {
+            *l = (m.min, m.max);
+        }
+        Self {
+            model,
+            limits,
+            p,
+            arm: ArmState::default(),
+            arm_seen: false,
+            wrench: Wrench::default(),
+            motion: MotionSetpoint::default(),
+            corr: Correction::default(),
+            dig_in_reported: false,
+            mode: Mode::Idle,
+            initialised: false,
+            q_target: [0.0; N_JOINTS],
+            qd_target: [0.0; N_JOINTS],
+            comfort: [0.0; N_JOINTS],
+            p_cmd: Vector3::zeros(),
+            r_cmd: UnitQuaternion::identity(),
+            force: ForceLaw::default(),
+            profile: ForceProfile::constant(5.0),
+            correction_enabled: true,
+            half_width: p.fixture_half_width,
+            cut_speed: 0.0,
+            cut_length: 0.0,
+            cut_distance: 0.0,
+            line_p0: Vector3::zeros(),
+            approach_dist: 0.0,
+            retract_goal: 0.0,
+            retract_dist: 0.0,
+            jog: None,
+            low_force_s: 0.0,
+            friction_s: 0.0,
+            stall_s: 0.0,
+            arm_bad: false,
+            wrench_bad: false,
+            clamps: 0,
+            last_clamp: None,
+            tlm: CycleTlm::default(),
+        }
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The latest joint targets (valid once a valid arm state arrived).
+    pub fn q_target(&self) -> &Joints {
+        &self.q_target
+    }
+
+    /// The commanded cutter pose (base frame).
+    pub fn commanded_pose(&self) -> Pose {
+        Pose {
+            r: self.r_cmd.to_rotation_matrix().into_inner(),
+            p: self.p_cmd,
+        }
+    }
+
+    /// The model the controller uses.
+    pub fn model(&self) -> &WamModel {
+        &self.model
+    }
+
+    /// The integral of the force error (N s).
+    pub fn force_integral(&self) -> f64 {
+        self.force.integral
+    }
+
+    /// The distance cut so far (m).
+    pub fn cut_distance(&self) -> f64 {
+        self.cut_distance
+    }
+
+    /// The desired normal force now (N).
+    pub fn desired_force(&self, t_s: f64) -> f64 {
+        self.profile.at(t_s).0
+    }
+
+    /// Input port: the arm state (stored; used by the next cycle).
+    pub fn on_arm_state(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &ArmState) {
+        self.arm = *v;
+        self.arm_seen = true;
+    }
+
+    /// Input port: the contact wrench at the tip, cutter frame (stored).
+    pub fn on_wrench(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &Wrench) {
+        self.wrench = *v;
+    }
+
+    /// Input port: the operator's motion in the cutter frame (stored; a non-finite one is
+    /// replaced by "no motion" with an event).
+    pub fn on_motion(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &MotionSetpoint) {
+        if all_finite(&[v.vx, v.vy, v.yaw_rate]) {
+            self.motion = *v;
+        } else {
+            self.motion = MotionSetpoint::default();
+            ctx.event(ControllerEvent::InputInvalid { port: 0 });
+        }
+    }
+
+    /// Input port: the registration's correction (stored; a non-finite one is replaced by
+    /// "no correction" with an event).
+    pub fn on_correction(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &Correction) {
+        if all_finite(v.omega.as_slice()) && v.alpha_e.is_finite() {
+            self.corr = *v;
+        } else {
+            self.corr = Correction::default();
+            ctx.event(ControllerEvent::InputInvalid { port: 1 });
+        }
+    }
+
+    /// Input port: the sim's (or hardware's) dig-in report (stored).
+    pub fn on_dig_in(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &bool) {
+        self.dig_in_reported = *v;
+    }
+
+    fn r_mat(&self) -> Matrix3<f64> {
+        self.r_cmd.to_rotation_matrix().into_inner()
+    }
+
+    fn pose_from_measured(&mut self) {
+        self.p_cmd = self.arm.tip_p;
+        let rot = nalgebra::Rotation3::from_matrix(&self.arm.tip_r);
+        self.r_cmd = UnitQuaternion::from_rotation_matrix(&rot);
+    }
+
+    fn set_mode(&mut self, ctx: &mut Ctx<'_, Self>, to: Mode, cause: Cause) {
+        if to == self.mode {
+            return;
+        }
+        ctx.event(ControllerEvent::ModeChanged {
+            from: self.mode as u8,
+            to: to as u8,
+            cause: cause as u8,
+        });
+        if let Some(j) = self.jog.take() {
+            ctx.respond(j.token, CmdStatus::ExecutionError);
+        }
+        self.mode = to;
+        match to {
+            Mode::Idle => {
+                self.q_target = self.arm.q;
+                self.pose_from_measured();
+            }
+            // HOLD keeps the commanded pose (no jump after a retract, a stop or a jog);
+            // it is initialised from IDLE, which tracks the measured pose.
+            Mode::Hold => {}
+            Mode::Approach => {
+                self.pose_from_measured();
+                self.approach_dist = 0.0;
+            }
+            Mode::Cutting => {
+                self.force.reset();
+                self.cut_distance = 0.0;
+                self.line_p0 = self.p_cmd;
+                self.low_force_s = 0.0;
+                self.friction_s = 0.0;
+                self.stall_s = 0.0;
+            }
+            Mode::Retract => {
+                self.pose_from_measured();
+                self.retract_dist = 0.0;
+            }
+            Mode::Fault => self.qd_target = [0.0; N_JOINTS],
+        }
+        ctx.tlm(ControllerTlm::Mode(to as u8));
+    }
+
+    fn start_retract(&mut self, ctx: &mut Ctx<'_, Self>, distance: f64, cause: Cause) {
+        self.retract_goal = distance;
+        if self.mode == Mode::Retract {
+            self.retract_dist = 0.0;
+        } else {
+            self.set_mode(ctx, Mode::Retract, cause);
+        }
+    }
+
+    fn send_target(&self, ctx: &mut Ctx<'_, Self>) {
+        ctx.send(ControllerOut::Target(
+            0,
+            JointTarget {
+                q: self.q_target,
+                qd: self.qd_target,
+            },
+        ));
+    }
+
+    /// Safety checks on the force and motion; may change the mode.
+    fn safety(&mut self, ctx: &mut Ctx<'_, Self>, fn_: f64, ft: f64, fd: f64) {
+        let p = self.p;
+        if !matches!(self.mode, Mode::Hold | Mode::Approach | Mode::Cutting) {
+            return;
+        }
+        if fn_ > p.force_limit {
+            ctx.event(ControllerEvent::ForceLimit {
+                force_n: fn_,
+                limit_n: p.force_limit,
+            });
+            self.start_retract(ctx, p.retract_distance, Cause::ForceLimit);
+            return;
+        }
+        let mut dig = None;
+        if self.dig_in_reported {
+            dig = Some(DigInSource::Reported);
+        }
+        if self.mode == Mode::Cutting {
+            if ft > p.mu * fn_.max(0.0) + p.fc + p.dig_in_margin {
+                self.friction_s += PERIOD_S;
+            } else {
+                self.friction_s = 0.0;
+            }
+            if dig.is_none() && self.friction_s >= p.dig_in_time - 1e-12 {
+                dig = Some(DigInSource::Friction);
+            }
+            let vx_cmd = self.commanded_vx();
+            let j = &self.arm.jacobian;
+            let mut v = Vector3::zeros();
+            for i in 0..N_JOINTS {
+                v += Vector3::new(j[(0, i)], j[(1, i)], j[(2, i)]) * self.arm.qd[i];
+            }
+            let vx_meas = self.arm.tip_r.column(0).dot(&v);
+            let stalled = vx_cmd.abs() >= p.stall_min_speed
+                && vx_meas * vx_cmd.signum() < p.stall_ratio * vx_cmd.abs()
+                && fn_ > fd + p.stall_force_rise;
+            if stalled {
+                self.stall_s += PERIOD_S;
+            } else {
+                self.stall_s = 0.0;
+            }
+            if dig.is_none() && self.stall_s >= p.stall_time - 1e-12 {
+                dig = Some(DigInSource::Stall);
+            }
+        }
+        if let Some(source) = dig {
+            ctx.event(ControllerEvent::DigIn {
+                source: source as u8,
+                tangential_n: ft,
+                normal_n: fn_,
+            });
+            self.friction_s = 0.0;
+            self.stall_s = 0.0;
+            self.start_retract(ctx, p.retract_distance, Cause::DigIn);
+            return;
+        }
+        if self.mode == Mode::Cutting {
+            if fn_ < p.contact_lost_force {
+                self.low_force_s += PERIOD_S;
+            } else {
+                self.low_force_s = 0.0;
+            }
+            if self.low_force_s >= p.contact_lost_time - 1e-12 {
+                ctx.event(ControllerEvent::ContactLost {
+                    force_n: fn_,
+                    duration_s: self.low_force_s,
+                });
+                self.set_mode(ctx, Mode::Hold, Cause::ContactLost);
+            }
+        }
+    }
+
+    /// The commanded speed along `x_c` while cutting.
+    fn commanded_vx(&self) -> f64 {
+        let v = if self.cut_speed > 0.0 {
+            self.cut_speed
+        } else if self.motion.active {
+            self.motion.vx
+        } else {
+            0.0
+        };
+        v.clamp(-self.p.max_cut_speed, self.p.max_cut_speed)
+    }
+
+    /// The twist of this cycle in the cutter frame `(v, w)` for the current mode.
+    fn twist(
+        &mut self,
+        ctx: &mut Ctx<'_, Self>,
+        fn_: f64,
+        w_ok: bool,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let p = self.p;
+        let mut v = Vector3::zeros();
+        let mut w = Vector3::zeros();
+        match self.mode {
+            Mode::Hold => {
+                if let Some(j) = self.jog {
+                    let delta = j.goal - self.p_cmd;
+                    let dist = delta.norm();
+                    let step = p.jog_speed * PERIOD_S;
+                    let vb = if dist <= step {
+                        self.jog = None;
+                        ctx.respond(j.token, CmdStatus::Ok);
+                        ctx.event(ControllerEvent::JogDone {
+                            dx_m: j.d[0],
+                            dy_m: j.d[1],
+                            dz_m: j.d[2],
+                        });
+                        delta / PERIOD_S
+                    } else {
+                        delta * (p.jog_speed / dist)
+                    };
+                    v = self.r_mat().transpose() * vb;
+                }
+            }
+            Mode::Approach => {
+                if w_ok && fn_ > p.contact_threshold {
+                    ctx.event(ControllerEvent::ContactMade {
+                        force_n: fn_,
+                        distance_m: self.approach_dist,
+                    });
+                    self.set_mode(ctx, Mode::Cutting, Cause::Contact);
+                    return self.twist(ctx, fn_, w_ok);
+                }
+                if self.approach_dist >= p.approach_max {
+                    ctx.event(ControllerEvent::ApproachFailed {
+                        distance_m: self.approach_dist,
+                    });
+                    self.set_mode(ctx, Mode::Hold, Cause::ApproachFailed);
+                    return (v, w);
+                }
+                v.z = -p.approach_speed;
+                self.approach_dist += p.approach_speed * PERIOD_S;
+            }
+            Mode::Retract => {
+                if self.retract_dist >= self.retract_goal - 1e-12 {
+                    ctx.event(ControllerEvent::RetractDone {
+                        distance_m: self.retract_dist,
+                    });
+                    self.set_mode(ctx, Mode::Hold, Cause::RetractDone);
+                    return (v, w);
+                }
+                let step = (p.retract_speed * PERIOD_S).min(self.retract_goal - self.retract_dist);
+                v.z = step / PERIOD_S;
+                self.retract_dist += step;
+            }
+            Mode::Cutting => {
+                if self.cut_length > 0.0 && self.cut_distance >= self.cut_length - 1e-12 {
+                    ctx.event(ControllerEvent::CutComplete {
+                        distance_m: self.cut_distance,
+                    });
+                    self.set_mode(ctx, Mode::Hold, Cause::CutComplete);
+                    return (v, w);
+                }
+                let (fd, fd_rate) = self.profile.at(ctx.now().as_secs_f64());
+                let st = self.force.step(&p.gains(), fd - fn_, fd_rate, PERIOD_S);
+                self.tlm.integral_term = st.integral_term;
+                v.z = st.vz;
+                v.x = self.commanded_vx();
+                let vy_op = if self.motion.active {
+                    self.motion.vy.clamp(-p.max_cut_speed, p.max_cut_speed)
+                } else {
+                    0.0
+                };
+                let yc = self.r_mat().column(1).into_owned();
+                let lateral = (self.p_cmd - self.line_p0).dot(&yc);
+                self.tlm.lateral = lateral;
+                v.y = fixture(lateral, vy_op, self.half_width, p.fixture_k)
+                    .clamp(-p.max_cut_speed, p.max_cut_speed);
+                if self.motion.active {
+                    w.z = self.motion.yaw_rate.clamp(-p.max_yaw_rate, p.max_yaw_rate);
+                }
+                if self.correction_enabled && self.corr.valid {
+                    let m = p.max_corr_rate;
+                    w.x = self.corr.omega.x.clamp(-m, m);
+                    w.y = self.corr.omega.y.clamp(-m, m);
+                    self.tlm.corr = [w.x, w.y];
+                }
+                self.cut_distance += v.x.abs() * PERIOD_S;
+            }
+            Mode::Idle | Mode::Fault => {}
+        }
+        (v, w)
+    }
+
+    /// Integrates the commanded pose by the twist and takes one damped least-squares step of
+    /// the joint targets. Returns false if the solver failed.
+    fn step_ik(&mut self, v: &Vector3<f64>, w: &Vector3<f64>) -> bool {
+        let p = self.p;
+        let r = self.r_mat();
+        let vb = r * v;
+        let wb = r * w;
+        self.p_cmd += vb * PERIOD_S;
+        self.r_cmd = UnitQuaternion::from_scaled_axis(wb * PERIOD_S) * self.r_cmd;
+        self.r_cmd.renormalize_fast();
+        if self.mode == Mode::Cutting && w.z != 0.0 {
+            // Turning a corner: the cut line starts again from here along the new heading.
+            self.line_p0 = self.p_cmd;
+        }
+        let fr = self.model.fk_frames(&self.q_target);
+        let target = self.commanded_pose();
+        let e = pose_error(&target, &fr.tip);
+        self.tlm.ik_err = e.fixed_rows::<3>(0).norm();
+        let tw = Vector6::new(vb.x, vb.y, vb.z, wb.x, wb.y, wb.z) + e * p.pose_gain;
+        let j = WamModel::jacobian_from(&fr);
+        let null = null_space(
+            &self.q_target,
+            &self.comfort,
+            &self.limits,
+            p.comfort_gain,
+            p.limit_gain,
+            p.limit_zone,
+            p.limit_margin,
+        );
+        let Some(mut qd) = rate_solve(&j, &tw, &null, p.dls_damping) else {
+            return false;
+        };
+        limit_rates(&mut qd, p.max_joint_speed);
+        let mut q = self.q_target;
+        let mut clamped = None;
+        for i in 0..N_JOINTS {
+            let (lo, hi) = (
+                self.limits[i].0 + p.limit_margin,
+                self.limits[i].1 - p.limit_margin,
+            );
+            let nq = q[i] + qd[i] * PERIOD_S;
+            let c = nq.clamp(lo, hi);
+            if c != nq {
+                clamped = Some((i, nq));
+                qd[i] = 0.0;
+            }
+            q[i] = c;
+        }
+        if !all_finite(&q) || !all_finite(&qd) {
+            return false;
+        }
+        self.q_target = q;
+        self.qd_target = qd;
+        if clamped.is_some() {
+            self.clamps = self.clamps.saturating_add(1);
+        }
+        self.last_clamp = clamped;
+        true
+    }
+
+    fn write_tlm(&self, ctx: &mut Ctx<'_, Self>, fn_: Option<f64>, ft: f64) {
+        let t = &self.tlm;
+        ctx.tlm(ControllerTlm::Mode(self.mode as u8));
+        if let Some(f) = fn_ {
+            ctx.tlm(ControllerTlm::NormalForce(f));
+            ctx.tlm(ControllerTlm::ForceError(t.fd - f));
+            ctx.tlm(ControllerTlm::TangentialForce(ft));
+        }
+        ctx.tlm(ControllerTlm::DesiredForce(t.fd));
+        ctx.tlm(ControllerTlm::IntegralTerm(t.integral_term));
+        ctx.tlm(ControllerTlm::CmdX(self.p_cmd.x));
+        ctx.tlm(ControllerTlm::CmdY(self.p_cmd.y));
+        ctx.tlm(ControllerTlm::CmdZ(self.p_cmd.z));
+        ctx.tlm(ControllerTlm::MeasX(self.arm.tip_p.x));
+        ctx.tlm(ControllerTlm::MeasY(self.arm.tip_p.y));
+        ctx.tlm(ControllerTlm::MeasZ(self.arm.tip_p.z));
+        ctx.tlm(ControllerTlm::TwistVx(t.v[0]));
+        ctx.tlm(ControllerTlm::TwistVy(t.v[1]));
+        ctx.tlm(ControllerTlm::TwistVz(t.v[2]));
+        ctx.tlm(ControllerTlm::TwistWx(t.w[0]));
+        ctx.tlm(ControllerTlm::TwistWy(t.w[1]));
+        ctx.tlm(ControllerTlm::TwistWz(t.w[2]));
+        ctx.tlm(ControllerTlm::CorrWx(t.corr[0]));
+        ctx.tlm(ControllerTlm::CorrWy(t.corr[1]));
+        ctx.tlm(ControllerTlm::CutDistance(self.cut_distance));
+        ctx.tlm(ControllerTlm::LateralError(t.lateral));
+        ctx.tlm(ControllerTlm::IkError(t.ik_err));
+        ctx.tlm(ControllerTlm::CorrectionEnabled(self.correction_enabled));
+        ctx.tlm(ControllerTlm::Clamps(self.clamps));
+    }
+
+    fn ready(&self) -> bool {
+        self.initialised && self.arm_seen && self.arm.valid && arm_finite(&self.arm)
+    }
+}
+
+impl Component for HybridController {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = ControllerOut;
+    type Cmd = ControllerCmd;
+    type Event = ControllerEvent;
+    type Tlm = ControllerTlm;
+    type Param = ControllerParam;
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        self.tlm = CycleTlm {
+            integral_term: self.tlm.integral_term,
+            ..CycleTlm::default()
+        };
+        // The arm state: nothing can be computed without it.
+        let arm_ok = self.arm_seen && self.arm.valid && arm_finite(&self.arm);
+        if !arm_ok {
+            if self.arm_seen && !self.arm_bad {
+                self.arm_bad = true;
+                ctx.event(ControllerEvent::ArmStateInvalid {
+                    mode: self.mode as u8,
+                });
+            }
+            if self.initialised {
+                self.set_mode(ctx, Mode::Fault, Cause::ArmInvalid);
+                self.qd_target = [0.0; N_JOINTS];
+                self.send_target(ctx);
+            }
+            ctx.tlm(ControllerTlm::Mode(self.mode as u8));
+            return;
+        }
+        self.arm_bad = false;
+        if !self.initialised {
+            self.initialised = true;
+            self.q_target = self.arm.q;
+            self.comfort = self.arm.q;
+            self.pose_from_measured();
+        }
+        // The wrench.
+        let w_ok = wrench_ok(&self.wrench);
+        if !w_ok && !self.wrench_bad {
+            self.wrench_bad = true;
+            ctx.event(ControllerEvent::WrenchInvalid {
+                mode: self.mode as u8,
+            });
+        } else if w_ok {
+            self.wrench_bad = false;
+        }
+        let fn_ = self.wrench.f.z;
+        let ft = (self.wrench.f.x * self.wrench.f.x + self.wrench.f.y * self.wrench.f.y).sqrt();
+        let fd = self.profile.at(ctx.now().as_secs_f64()).0;
+        self.tlm.fd = fd;
+        if !w_ok && matches!(self.mode, Mode::Approach | Mode::Cutting) {
+            self.set_mode(ctx, Mode::Hold, Cause::WrenchInvalid);
+        }
+        if !self.arm.enabled && !matches!(self.mode, Mode::Idle | Mode::Fault) {
+            ctx.event(ControllerEvent::DriveDisabled {
+                mode: self.mode as u8,
+            });
+            self.set_mode(ctx, Mode::Idle, Cause::DriveDisabled);
+        }
+        if w_ok {
+            self.safety(ctx, fn_, ft, fd);
+        }
+        match self.mode {
+            Mode::Idle => {
+                self.q_target = self.arm.q;
+                self.qd_target = [0.0; N_JOINTS];
+                self.pose_from_measured();
+            }
+            Mode::Fault => self.qd_target = [0.0; N_JOINTS],
+            _ => {
+                let (v, w) = self.twist(ctx, fn_, w_ok);
+                self.tlm.v = [v.x, v.y, v.z];
+                self.tlm.w = [w.x, w.y, w.z];
+                if self.mode != Mode::Idle && !self.step_ik(&v, &w) {
+                    ctx.event(ControllerEvent::SolverFailure {
+                        mode: self.mode as u8,
+                    });
+                    self.set_mode(ctx, Mode::Fault, Cause::SolverFailure);
+                }
+                if let Some((i, value)) = self.last_clamp.take() {
+                    ctx.event(ControllerEvent::TargetClamped {
+                        joint: i as u8,
+                        value,
+                    });
+                }
+            }
+        }
+        self.send_target(ctx);
+        self.write_tlm(ctx, w_ok.then_some(fn_), ft);
+    }
+
+    fn command(
+        &mut self,
+        ctx: &mut Ctx<'_, Self>,
+        cmd: ControllerCmd,
+        token: CmdToken,
+    ) -> CmdReply {
+        use CmdStatus::{Busy, ExecutionError, Ok as Done, ValidationError};
+        let p = self.p;
+        let status = match cmd {
+            ControllerCmd::StartCut {
+                speed_m_s,
+                length_m,
+            } => {
+                if !(speed_m_s.is_finite()
+                    && length_m.is_finite()
+                    && (0.0..=p.max_cut_speed).contains(&speed_m_s)
+                    && (0.0..=10.0).contains(&length_m))
+                {
+                    ValidationError
+                } else if matches!(self.mode, Mode::Approach | Mode::Cutting | Mode::Retract) {
+                    Busy
+                } else if self.mode == Mode::Fault
+                    || !self.ready()
+                    || !self.arm.enabled
+                    || !wrench_ok(&self.wrench)
+                {
+                    ExecutionError
+                } else {
+                    self.cut_speed = speed_m_s;
+                    self.cut_length = length_m;
+                    self.comfort = self.arm.q;
+                    self.set_mode(ctx, Mode::Approach, Cause::Command);
+                    Done
+                }
+            }
+            ControllerCmd::Stop {} => match self.mode {
+                Mode::Fault if self.ready() => {
+                    self.set_mode(ctx, Mode::Idle, Cause::Command);
+                    Done
+                }
+                Mode::Fault => ExecutionError,
+                Mode::Idle => Done,
+                Mode::Hold => {
+                    if let Some(j) = self.jog.take() {
+                        ctx.respond(j.token, ExecutionError);
+                    }
+                    Done
+                }
+                _ => {
+                    self.set_mode(ctx, Mode::Hold, Cause::Command);
+                    Done
+                }
+            },
+            ControllerCmd::SetForce { force_n } => {
+                if force_n.is_finite() && force_n > 0.0 && force_n < p.force_limit {
+                    self.profile = ForceProfile::constant(force_n);
+                    ctx.event(ControllerEvent::ForceSet {
+                        mean_n: force_n,
+                        amplitude_n: 0.0,
+                        period_s: 0.0,
+                    });
+                    Done
+                } else {
+                    ValidationError
+                }
+            }
+            ControllerCmd::SetForceProfile {
+                mean_n,
+                amplitude_n,
+                period_s,
+            } => {
+                if all_finite(&[mean_n, amplitude_n, period_s])
+                    && mean_n > 0.0
+                    && amplitude_n >= 0.0
+                    && mean_n - amplitude_n >= 0.0
+                    && mean_n + amplitude_n < p.force_limit
+                    && (0.1..=1000.0).contains(&period_s)
+                {
+                    self.profile = ForceProfile {
+                        mean_n,
+                        amplitude_n,
+                        period_s,
+                        t0_s: ctx.now().as_secs_f64(),
+                    };
+                    ctx.event(ControllerEvent::ForceSet {
+                        mean_n,
+                        amplitude_n,
+                        period_s,
+                    });
+                    Done
+                } else {
+                    ValidationError
+                }
+            }
+            ControllerCmd::Jog { dx_m, dy_m, dz_m } => {
+                let d = [dx_m, dy_m, dz_m];
+                if !all_finite(&d) || d.iter().any(|x| x.abs() > p.jog_max) {
+                    ValidationError
+                } else if self.jog.is_some() || !matches!(self.mode, Mode::Idle | Mode::Hold) {
+                    Busy
+                } else if !self.ready() {
+                    ExecutionError
+                } else {
+                    if self.mode == Mode::Idle {
+                        self.set_mode(ctx, Mode::Hold, Cause::Command);
+                    }
+                    let goal = self.p_cmd + self.r_mat() * Vector3::new(dx_m, dy_m, dz_m);
+                    self.jog = Some(Jog { goal, d, token });
+                    return CmdReply::Pending;
+                }
+            }
+            ControllerCmd::Retract { distance_m } => {
+                if !(distance_m.is_finite() && distance_m > 0.0 && distance_m <= 0.1) {
+                    ValidationError
+                } else if self.mode == Mode::Fault || !self.ready() {
+                    ExecutionError
+                } else {
+                    self.start_retract(ctx, distance_m, Cause::Command);
+                    Done
+                }
+            }
+            ControllerCmd::SetCorrection { enabled } => {
+                self.correction_enabled = enabled;
+                ctx.event(ControllerEvent::CorrectionSet { enabled });
+                Done
+            }
+            ControllerCmd::SetFixture { half_width_m } => {
+                if half_width_m.is_finite() && (0.0..=0.1).contains(&half_width_m) {
+                    self.half_width = half_width_m;
+                    ctx.event(ControllerEvent::FixtureSet { half_width_m });
+                    Done
+                } else {
+                    ValidationError
+                }
+            }
+        };
+        CmdReply::Done(status)
+    }
+
+    fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: ControllerParam) -> Result<(), CmdStatus> {
+        self.p.apply(p);
+        if let ControllerParam::FixtureHalfWidth(w) = p {
+            self.half_width = w;
+        }
+        Ok(())
+    }
+}

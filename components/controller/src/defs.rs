@@ -1,0 +1,289 @@
+//! The controller's declarations: its modes and the causes of mode changes, and its commands,
+//! events, telemetry channels and parameters (the dictionary entries).
+
+/// The controller's mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Mode {
+    /// No task: the target follows the measured joints (the arm stays where it is).
+    Idle = 0,
+    /// Holds the commanded pose (jogs run here).
+    Hold = 1,
+    /// Moves along `-z_c` slowly until the normal force passes the contact threshold.
+    Approach = 2,
+    /// Hybrid control: force along `z_c`, motion along `x_c`, fixture on `y_c`.
+    Cutting = 3,
+    /// Moves along `+z_c` by a distance, then holds.
+    Retract = 4,
+    /// The arm state is unusable or the solver failed: the last target is frozen.
+    Fault = 5,
+}
+
+impl Mode {
+    /// The mode's name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Mode::Idle => "IDLE",
+            Mode::Hold => "HOLD",
+            Mode::Approach => "APPROACH",
+            Mode::Cutting => "CUTTING",
+            Mode::Retract => "RETRACT",
+            Mode::Fault => "FAULT",
+        }
+    }
+
+    /// The mode with this code, if any.
+    pub const fn from_u8(v: u8) -> Option<Mode> {
+        match v {
+            0 => Some(Mode::Idle),
+            1 => Some(Mode::Hold),
+            2 => Some(Mode::Approach),
+            3 => Some(Mode::Cutting),
+            4 => Some(Mode::Retract),
+            5 => Some(Mode::Fault),
+            _ => None,
+        }
+    }
+}
+
+/// Why the mode changed (the `cause` argument of `MODE_CHANGED`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Cause {
+    /// A command (START_CUT, STOP, JOG, RETRACT).
+    Command = 0,
+    /// The normal force passed the contact threshold during the approach.
+    Contact = 1,
+    /// The cut reached its length.
+    CutComplete = 2,
+    /// The retract distance was covered.
+    RetractDone = 3,
+    /// The normal force passed its limit.
+    ForceLimit = 4,
+    /// The normal force stayed below the contact-loss threshold too long.
+    ContactLost = 5,
+    /// A dig-in (reported by the sim or detected by the controller).
+    DigIn = 6,
+    /// The arm state was invalid or not finite.
+    ArmInvalid = 7,
+    /// The wrench was invalid or not finite.
+    WrenchInvalid = 8,
+    /// The drive is not enabled.
+    DriveDisabled = 9,
+    /// The IK solver failed or produced a non-finite target.
+    SolverFailure = 10,
+    /// The approach covered its maximum distance without contact.
+    ApproachFailed = 11,
+}
+
+/// Where a dig-in was seen (the `source` argument of `DIG_IN`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum DigInSource {
+    /// The sim's (or the hardware's) dig-in report.
+    Reported = 0,
+    /// The tangential force far above the friction model `mu f_n + F_c`.
+    Friction = 1,
+    /// The tip stalled along `x_c` while motion was commanded and the normal force rose.
+    Stall = 2,
+}
+
+kernel::commands! {
+    /// Commands of the hybrid controller.
+    pub enum ControllerCmd {
+        /// Approach the surface, then cut along x_c at speed_m_s (0: follow the operator's
+        /// motion) for length_m (0: unlimited). From IDLE or HOLD.
+        StartCut = 0x00 { speed_m_s: f64, length_m: f64 },
+        /// Stop: go to HOLD (from FAULT: back to IDLE once the arm state is valid).
+        Stop = 0x01 {},
+        /// Set a constant desired normal force (N).
+        SetForce = 0x02 { force_n: f64 },
+        /// Set a sinusoidal desired normal force mean_n + amplitude_n sin(2 pi t / period_s),
+        /// t from the command's time.
+        SetForceProfile = 0x03 { mean_n: f64, amplitude_n: f64, period_s: f64 },
+        /// Move the commanded tip by (dx_m, dy_m, dz_m) in the cutter frame at the jog speed,
+        /// from IDLE or HOLD; answers when the move is done.
+        Jog = 0x04 { dx_m: f64, dy_m: f64, dz_m: f64 },
+        /// Move along +z_c by distance_m, then hold.
+        Retract = 0x05 { distance_m: f64 },
+        /// Apply (or ignore) the registration's correction rate.
+        SetCorrection = 0x06 { enabled: bool },
+        /// Set the half-width of the virtual fixture's band around the cut line (m).
+        SetFixture = 0x07 { half_width_m: f64 },
+    }
+}
+
+kernel::events! {
+    /// Events of the hybrid controller.
+    pub enum ControllerEvent {
+        /// The mode changed (codes: 0 IDLE, 1 HOLD, 2 APPROACH, 3 CUTTING, 4 RETRACT, 5 FAULT;
+        /// causes: see the README).
+        ModeChanged = 0x00 { from: u8, to: u8, cause: u8 } ActivityHi "mode {} -> {} (cause {})",
+        /// The normal force passed its limit: stop and retract.
+        ForceLimit = 0x01 { force_n: f64, limit_n: f64 } WarningHi "normal force {} N over the limit {} N: retracting",
+        /// Contact was lost while cutting: hold.
+        ContactLost = 0x02 { force_n: f64, duration_s: f64 } WarningLo "contact lost (normal force {} N for {} s): holding",
+        /// Dig-in (source 0: reported by the sim, 1: friction model, 2: stall): retract.
+        DigIn = 0x03 { source: u8, tangential_n: f64, normal_n: f64 } WarningHi "dig-in (source {}, tangential {} N, normal {} N): retracting",
+        /// The arm state is invalid or not finite.
+        ArmStateInvalid = 0x04 { mode: u8 } WarningHi "arm state invalid in mode {}",
+        /// The wrench is invalid or not finite.
+        WrenchInvalid = 0x05 { mode: u8 } WarningHi "wrench invalid in mode {}",
+        /// A motion or correction input was not finite and was ignored (port 0 motion, 1 correction).
+        InputInvalid = 0x06 { port: u8 } WarningLo "non-finite input on port {} ignored" throttle 10,
+        /// The IK solver failed or its target was not finite.
+        SolverFailure = 0x07 { mode: u8 } WarningHi "IK failure in mode {}: target frozen",
+        /// The approach made contact.
+        ContactMade = 0x08 { force_n: f64, distance_m: f64 } ActivityHi "contact at {} N after {} m",
+        /// The approach went its whole distance without contact.
+        ApproachFailed = 0x09 { distance_m: f64 } WarningLo "no contact after {} m of approach",
+        /// The cut reached its length.
+        CutComplete = 0x0A { distance_m: f64 } ActivityHi "cut complete after {} m",
+        /// The retract finished.
+        RetractDone = 0x0B { distance_m: f64 } ActivityLo "retracted {} m",
+        /// A jog finished.
+        JogDone = 0x0C { dx_m: f64, dy_m: f64, dz_m: f64 } ActivityLo "jog ({}, {}, {}) m done",
+        /// The drive is not enabled: back to IDLE.
+        DriveDisabled = 0x0D { mode: u8 } WarningLo "drive disabled in mode {}",
+        /// A joint target was clamped inside its limit margin.
+        TargetClamped = 0x0E { joint: u8, value: f64 } WarningLo "joint {} target {} rad clamped to its limit margin" throttle 10,
+        /// The desired force changed.
+        ForceSet = 0x0F { mean_n: f64, amplitude_n: f64, period_s: f64 } ActivityLo "desired force {} N + {} N sin(2 pi t / {} s)",
+        /// The correction was enabled or disabled.
+        CorrectionSet = 0x10 { enabled: bool } ActivityLo "correction enabled: {}",
+        /// The fixture's half-width changed.
+        FixtureSet = 0x11 { half_width_m: f64 } ActivityLo "fixture half-width {} m",
+    }
+}
+
+kernel::telemetry! {
+    /// Channels of the hybrid controller (positions in the base frame, twists in the cutter frame).
+    pub enum ControllerTlm {
+        /// The mode (0 IDLE, 1 HOLD, 2 APPROACH, 3 CUTTING, 4 RETRACT, 5 FAULT).
+        Mode = 0x00: u8 [on_change],
+        /// The measured normal force.
+        NormalForce = 0x01: f64 in "N",
+        /// The desired normal force.
+        DesiredForce = 0x02: f64 in "N",
+        /// Desired minus measured normal force.
+        ForceError = 0x03: f64 in "N",
+        /// The integral term of the force law (its share of v_z).
+        IntegralTerm = 0x04: f64 in "m/s",
+        /// Commanded tip x.
+        CmdX = 0x05: f64 in "m",
+        /// Commanded tip y.
+        CmdY = 0x06: f64 in "m",
+        /// Commanded tip z.
+        CmdZ = 0x07: f64 in "m",
+        /// Measured tip x.
+        MeasX = 0x08: f64 in "m",
+        /// Measured tip y.
+        MeasY = 0x09: f64 in "m",
+        /// Measured tip z.
+        MeasZ = 0x0A: f64 in "m",
+        /// Commanded speed along x_c.
+        TwistVx = 0x0B: f64 in "m/s",
+        /// Commanded speed along y_c.
+        TwistVy = 0x0C: f64 in "m/s",
+        /// Commanded speed along z_c.
+        TwistVz = 0x0D: f64 in "m/s",
+        /// Commanded rate about x_c.
+        TwistWx = 0x0E: f64 in "rad/s",
+        /// Commanded rate about y_c.
+        TwistWy = 0x0F: f64 in "rad/s",
+        /// Commanded rate about z_c.
+        TwistWz = 0x10: f64 in "rad/s",
+        /// Correction rate applied about x_c.
+        CorrWx = 0x11: f64 in "rad/s",
+        /// Correction rate applied about y_c.
+        CorrWy = 0x12: f64 in "rad/s",
+        /// Distance cut along x_c since the cut started.
+        CutDistance = 0x13: f64 in "m",
+        /// Lateral offset of the commanded tip from the cut line (along y_c).
+        LateralError = 0x14: f64 in "m",
+        /// Tangential force magnitude (x_c, y_c).
+        TangentialForce = 0x15: f64 in "N",
+        /// Position error between the commanded pose and FK of the commanded joints.
+        IkError = 0x16: f64 in "m",
+        /// Correction applied.
+        CorrectionEnabled = 0x17: bool [on_change],
+        /// Targets clamped inside the joint-limit margin (count).
+        Clamps = 0x18: u32 [on_change],
+    }
+}
+
+kernel::params! {
+    /// Parameters of the hybrid controller.
+    pub enum ControllerParam {
+        /// Proportional gain of the force law (v_z per newton of error).
+        ForceKp = 0x00: f64 = 0.002, range(0.0, 0.05) in "m/s/N",
+        /// Integral gain of the force law.
+        ForceKi = 0x01: f64 = 0.01, range(0.0, 1.0) in "m/s/(N s)",
+        /// Largest share of v_z the integral term may hold (anti-windup clamp).
+        IntegralLimit = 0x02: f64 = 0.004, range(0.0, 0.05) in "m/s",
+        /// Speed limit along z_c under force control.
+        MaxNormalSpeed = 0x03: f64 = 0.01, range(0.0005, 0.05) in "m/s",
+        /// Blanket stiffness for the desired-force-rate feed-forward (0: none).
+        FfStiffness = 0x04: f64 = 12400.0, range(0.0, 1000000.0) in "N/m",
+        /// Normal force that stops the task and retracts.
+        ForceLimit = 0x05: f64 = 20.0, range(1.0, 150.0) in "N",
+        /// Normal force that ends the approach (contact made).
+        ContactThreshold = 0x06: f64 = 1.0, range(0.05, 50.0) in "N",
+        /// Normal force below which contact counts as lost while cutting.
+        ContactLostForce = 0x07: f64 = 0.5, range(0.0, 50.0) in "N",
+        /// How long the force must stay low before contact counts as lost.
+        ContactLostTime = 0x08: f64 = 0.2, range(0.001, 10.0) in "s",
+        /// Approach speed along -z_c.
+        ApproachSpeed = 0x09: f64 = 0.002, range(0.0001, 0.02) in "m/s",
+        /// Longest approach before giving up.
+        ApproachMaxDistance = 0x0A: f64 = 0.02, range(0.0001, 0.2) in "m",
+        /// Retract speed along +z_c.
+        RetractSpeed = 0x0B: f64 = 0.01, range(0.0001, 0.05) in "m/s",
+        /// Retract distance of the safety retracts (force limit, dig-in).
+        RetractDistance = 0x0C: f64 = 0.01, range(0.0001, 0.1) in "m",
+        /// Stiffness of the virtual fixture's spring outside the band.
+        FixtureStiffness = 0x0D: f64 = 5.0, range(0.0, 100.0) in "1/s",
+        /// Half-width of the fixture band at start-up.
+        FixtureHalfWidth = 0x0E: f64 = 0.002, range(0.0, 0.1) in "m",
+        /// Speed limit along x_c and y_c.
+        MaxCutSpeed = 0x0F: f64 = 0.05, range(0.0, 0.2) in "m/s",
+        /// Limit of the operator's yaw rate.
+        MaxYawRate = 0x10: f64 = 0.3, range(0.0, 2.0) in "rad/s",
+        /// Limit of the correction rate (each axis).
+        MaxCorrectionRate = 0x11: f64 = 0.0175, range(0.0, 0.5) in "rad/s",
+        /// Gain of the pose-error feedback against FK of the commanded joints.
+        PoseGain = 0x12: f64 = 30.0, range(0.0, 200.0) in "1/s",
+        /// Damping of the least-squares solve.
+        DlsDamping = 0x13: f64 = 0.01, range(0.0001, 1.0),
+        /// Null-space pull towards the comfortable posture.
+        ComfortGain = 0x14: f64 = 0.5, range(0.0, 20.0) in "1/s",
+        /// Null-space push away from the joint limits at the limit margin.
+        LimitGain = 0x15: f64 = 0.5, range(0.0, 10.0) in "rad/s",
+        /// Width of the zone inside the limits where the push acts.
+        LimitZone = 0x16: f64 = 0.2, range(0.0, 1.0) in "rad",
+        /// Targets stay this far inside the joint limits.
+        LimitMargin = 0x17: f64 = 0.03, range(0.0, 0.5) in "rad",
+        /// Joint speed limit of the targets (the whole rate vector is scaled).
+        MaxJointSpeed = 0x18: f64 = 1.0, range(0.01, 5.0) in "rad/s",
+        /// Friction coefficient of the dig-in friction model.
+        FrictionMu = 0x19: f64 = 0.5, range(0.0, 5.0),
+        /// Friction offset of the dig-in friction model.
+        FrictionFc = 0x1A: f64 = 1.0, range(0.0, 50.0) in "N",
+        /// Tangential excess over mu f_n + F_c that counts as a dig-in.
+        DigInMargin = 0x1B: f64 = 10.0, range(0.1, 100.0) in "N",
+        /// How long the excess must last.
+        DigInTime = 0x1C: f64 = 0.05, range(0.001, 5.0) in "s",
+        /// Measured over commanded x_c speed below which the tip counts as stalled.
+        StallRatio = 0x1D: f64 = 0.2, range(0.0, 1.0),
+        /// Smallest commanded x_c speed the stall check looks at.
+        StallMinSpeed = 0x1E: f64 = 0.002, range(0.0, 0.1) in "m/s",
+        /// Normal force above the desired one that makes a stall a dig-in.
+        StallForceRise = 0x1F: f64 = 3.0, range(0.0, 100.0) in "N",
+        /// How long the stall must last.
+        StallTime = 0x20: f64 = 0.3, range(0.001, 10.0) in "s",
+        /// Jog speed.
+        JogSpeed = 0x21: f64 = 0.005, range(0.0001, 0.05) in "m/s",
+        /// Largest jog per axis.
+        JogMax = 0x22: f64 = 0.02, range(0.0, 0.1) in "m",
+    }
+}
