@@ -15,6 +15,9 @@ use nalgebra::{Matrix3, Vector3};
 /// Counts at full scale (`+-16384`).
 pub const COUNTS_FULL_SCALE: i32 = 16384;
 
+/// The drift process advances every this many milliseconds.
+pub const DRIFT_TICKS: u32 = 10;
+
 /// Standard gravity (m/s^2).
 pub const G: f64 = 9.80665;
 
@@ -142,6 +145,7 @@ pub struct Sensor {
     lp_alpha: f64,
     drift_a: f64,
     drift_b: [f64; 6],
+    drift_tick: u32,
     sample: FtRaw,
     primed: bool,
 }
@@ -155,8 +159,8 @@ impl Sensor {
         } else {
             1.0
         };
-        // Ornstein-Uhlenbeck drift updated once per millisecond.
-        let dtd = 1e-3;
+        // Ornstein-Uhlenbeck drift updated every DRIFT_TICKS milliseconds (it is slow).
+        let dtd = 1e-3 * f64::from(DRIFT_TICKS);
         let drift_a = if p.drift_tau_s > 0.0 {
             (-dtd / p.drift_tau_s).exp()
         } else {
@@ -178,6 +182,7 @@ impl Sensor {
             lp_alpha,
             drift_a,
             drift_b,
+            drift_tick: 0,
             sample: FtRaw::default(),
             primed: false,
         }
@@ -188,8 +193,13 @@ impl Sensor {
         &self.p
     }
 
-    /// Advance the drift by one millisecond.
+    /// Advance the drift by one millisecond (it moves every [`DRIFT_TICKS`] calls).
     pub fn step_drift(&mut self, rng: &mut Noise) {
+        self.drift_tick += 1;
+        if self.drift_tick < DRIFT_TICKS {
+            return;
+        }
+        self.drift_tick = 0;
         for i in 0..6 {
             self.drift[i] = self.drift_a * self.drift[i] + self.drift_b[i] * rng.gauss();
         }
