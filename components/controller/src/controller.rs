@@ -185,6 +185,7 @@ pub struct HybridController {
     stall_s: f64,
     arm_bad: bool,
     wrench_bad: bool,
+    wrench_seen_ok: bool,
     clamps: u32,
     last_clamp: Option<(usize, f64)>,
     tlm: CycleTlm,
@@ -245,6 +246,7 @@ impl HybridController {
             stall_s: 0.0,
             arm_bad: false,
             wrench_bad: false,
+            wrench_seen_ok: false,
             clamps: 0,
             last_clamp: None,
             tlm: CycleTlm::default(),
@@ -719,7 +721,11 @@ impl Component for HybridController {
         }
         // The wrench.
         let w_ok = wrench_ok(&self.wrench);
-        if !w_ok && !self.wrench_bad {
+        // Before the first good wrench (the sensor's tare) an invalid one is news only when
+        // a task needs it.
+        let w_needed = self.wrench_seen_ok || matches!(self.mode, Mode::Approach | Mode::Cutting);
+        self.wrench_seen_ok |= w_ok;
+        if !w_ok && !self.wrench_bad && w_needed {
             self.wrench_bad = true;
             ctx.event(ControllerEvent::WrenchInvalid {
                 mode: self.mode as u8,

@@ -1,0 +1,311 @@
+//! Closed-loop smoke tests against the plain simulator library: the controller (in the
+//! harness) drives `sim::Sim` through a small in-test adapter that turns the sim's encoders and
+//! raw F/T counts into an `ArmState` and a `Wrench` (tare, tool weight, sensor-to-tip transform,
+//! a first-order low-pass), much as the arm driver and the F/T sensor components do.
+//! The normal force must settle near the set-point on the blanket and track a sinusoidal profile.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use controller::model::WamModel;
+use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
+use kernel::CmdStatus;
+use kernel::harness::Harness;
+use nalgebra::Vector3;
+use sim::driver::FlightView;
+use sim::{JointCommand, Scenario, Sim};
+use wam::{ArmState, MotionSetpoint, Wrench};
+
+const TARE_S: f64 = 0.3;
+const START_S: f64 = 0.5;
+
+fn scenario(misalignment_deg: f64, profile: &str) -> Scenario {
+    let text = format!(
+        r#"
+[run]
+name = "ctrl_smoke"
+seed = 77
+duration_s = 20.0
+
+[plate]
+origin_m = [0.55, -0.14, -0.05]
+cut_heading_deg = 90.0
+misalignment_y_deg = {misalignment_deg}
+offset_m = 0.0005
+
+[blanket]
+thickness_m = 0.004
+stiffness_n_per_m = 12400.0
+variation = 0.2
+correlation_length_m = 0.03
+damping_n_s_per_m = 25.0
+
+[[blanket.seam]]
+along = "y"
+position_m = 0.05
+width_m = 0.015
+stiffness_factor = 1.5
+
+{profile}
+
+[operator]
+[[operator.segment]]
+duration_s = 1.0
+"#
+    );
+    Scenario::from_toml_str(&text).unwrap()
+}
+
+/// The sensor side of the loop, as the arm driver and F/T components would give it.
+struct Adapter {
+    model: WamModel,
+    view: FlightView,
+    tip_m: f64,
+    filt: [f64; 6],
+    alpha: f64,
+    primed: bool,
+}
+
+impl Adapter {
+    fn new(sim: &Sim, tip_m: f64, cutoff_hz: f64) -> Self {
+        let model = *sim.nominal_model();
+        Self {
+            model,
+            view: FlightView::new(model, *sim.scaling(), *sim.tool_mass()),
+            tip_m,
+            filt: [0.0; 6],
+            alpha: 1.0 - (-2.0 * std::f64::consts::PI * cutoff_hz * 1e-3).exp(),
+            primed: false,
+        }
+    }
+
+    fn sample(&mut self, sim: &Sim) -> (ArmState, Wrench) {
+        let js = sim.joint_state();
+        let ft = sim.ft_raw();
+        let fr = self.model.fk_frames(&js.q);
+        let arm = ArmState {
+            q: js.q,
+            qd: js.qd,
+            tip_r: fr.tip.r,
+            tip_p: fr.tip.p,
+            sensor_r: fr.sensor.r,
+            jacobian: WamModel::jacobian_from(&fr),
+            q_cmd: sim.command().q,
+            valid: true,
+            enabled: true,
+        };
+        if js.t_s < TARE_S {
+            self.view.tare_sample(js, ft);
+            return (arm, Wrench::default());
+        }
+        let c = self.view.measure_with(&fr, ft).wrench;
+        // Sensor frame -> cutter frame at the tip (a rotation of pi about x_s, tip on z_s).
+        let f_s = Vector3::new(c[0], c[1], c[2]);
+        let m_s = Vector3::new(c[3], c[4], c[5]) - Vector3::new(0.0, 0.0, self.tip_m).cross(&f_s);
+        let w = [f_s.x, -f_s.y, -f_s.z, m_s.x, -m_s.y, -m_s.z];
+        if !self.primed {
+            self.filt = w;
+            self.primed = true;
+        }
+        for (f, x) in self.filt.iter_mut().zip(w) {
+            *f += self.alpha * (x - *f);
+        }
+        let f = &self.filt;
+        let wrench = Wrench {
+            f: Vector3::new(f[0], f[1], f[2]),
+            m: Vector3::new(f[3], f[4], f[5]),
+            valid: true,
+        };
+        (arm, wrench)
+    }
+}
+
+/// What one closed-loop run measured.
+#[derive(Debug)]
+struct Run {
+    rms_true: f64,
+    rms_measured: f64,
+    max_abs_err: f64,
+    final_mode: Mode,
+    cut_m: f64,
+    bad_events: Vec<&'static str>,
+    max_ik_err: f64,
+}
+
+/// Runs `seconds` of closed loop; START_CUT at 0.5 s; the force error is measured from
+/// `settle_s` on, against the controller's own desired force.
+fn run(
+    sc: &Scenario,
+    seconds: f64,
+    settle_s: f64,
+    speed: f64,
+    profile: Option<(f64, f64, f64)>,
+    motion: impl Fn(f64) -> MotionSetpoint,
+) -> Run {
+    let mut sim = Sim::new(sc).unwrap();
+    let mut ad = Adapter::new(&sim, sc.sensor.tip_m, 100.0);
+    let mut h = Harness::new(HybridController::new(*sim.nominal_model()));
+    h.load_defaults();
+    let mut cmd = JointCommand {
+        q: *sim.start_q(),
+        qd: [0.0; 7],
+    };
+    let (mut se_t, mut se_m, mut n, mut max_abs) = (0.0, 0.0, 0u64, 0.0f64);
+    let mut bad = Vec::new();
+    let mut max_ik = 0.0f64;
+    let ticks = (seconds * 1000.0).round() as u64;
+    for k in 1..=ticks {
+        sim.step(&cmd).unwrap();
+        let t = sim.time_s();
+        let (arm, wrench) = ad.sample(&sim);
+        let dig = sim.truth().dig_in;
+        let m = motion(t);
+        h.set_time_s(t);
+        h.invoke(|c, ctx| {
+            c.on_arm_state(ctx, 0, &arm);
+            c.on_wrench(ctx, 0, &wrench);
+            c.on_motion(ctx, 0, &m);
+            c.on_dig_in(ctx, 0, &dig);
+        });
+        if k == (START_S * 1000.0) as u64 {
+            if let Some((mean, amp, period)) = profile {
+                assert_eq!(
+                    h.command(ControllerCmd::SetForceProfile {
+                        mean_n: mean,
+                        amplitude_n: amp,
+                        period_s: period
+                    }),
+                    Some(CmdStatus::Ok)
+                );
+            }
+            assert_eq!(
+                h.command(ControllerCmd::StartCut {
+                    speed_m_s: speed,
+                    length_m: 0.0
+                }),
+                Some(CmdStatus::Ok)
+            );
+        }
+        h.schedule();
+        for name in [
+            "ForceLimit",
+            "ContactLost",
+            "DigIn",
+            "ArmStateInvalid",
+            "WrenchInvalid",
+            "SolverFailure",
+            "TargetClamped",
+            "ApproachFailed",
+        ] {
+            if !h.events_named(name).is_empty() && !bad.contains(&name) {
+                bad.push(name);
+            }
+        }
+        let sent = h.take_sent();
+        let Some(ControllerOut::Target(_, tgt)) = sent.last() else {
+            panic!("no target at t = {t}");
+        };
+        cmd = JointCommand {
+            q: tgt.q,
+            qd: tgt.qd,
+        };
+        if t >= settle_s {
+            let fd = h.tlm_f64("DesiredForce");
+            let e_t = sim.truth().normal_force_n - fd;
+            let e_m = wrench.f.z - fd;
+            se_t += e_t * e_t;
+            se_m += e_m * e_m;
+            max_abs = max_abs.max(e_t.abs());
+            n += 1;
+            max_ik = max_ik.max(h.tlm_f64("IkError"));
+        }
+        h.clear_history();
+    }
+    Run {
+        rms_true: (se_t / n as f64).sqrt(),
+        rms_measured: (se_m / n as f64).sqrt(),
+        max_abs_err: max_abs,
+        final_mode: h.comp.mode(),
+        cut_m: h.comp.cut_distance(),
+        bad_events: bad,
+        max_ik_err: max_ik,
+    }
+}
+
+fn no_motion(_t: f64) -> MotionSetpoint {
+    MotionSetpoint::default()
+}
+
+#[test]
+fn constant_force_settles_at_the_set_point_on_the_blanket() {
+    let sc = scenario(0.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0");
+    let r = run(&sc, 12.0, 3.0, 0.01, None, no_motion);
+    println!("constant 5 N, flat, 10 mm/s: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(r.cut_m > 0.1, "{}", r.cut_m);
+    assert!(
+        r.rms_measured < 0.1 && r.rms_true < 0.15 && r.max_abs_err < 0.3,
+        "{r:?}"
+    );
+}
+
+#[test]
+fn constant_force_holds_on_a_plate_misaligned_by_10_deg() {
+    // Cutting at 10 mm/s over a plate tilted 10 deg: the surface runs away under the tip at
+    // 1.8 mm/s along z_c, a ramp disturbance the integral term takes out.
+    let sc = scenario(10.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0");
+    let r = run(&sc, 12.0, 3.0, 0.01, None, no_motion);
+    println!("constant 5 N, 10 deg, 10 mm/s: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    // The controller regulates the force along z_c; the plate's true normal is 10 deg away, and
+    // the friction along the cut (mu f_n + F_c = 3.5 N) leans into it: f_z = N cos a + F_t sin a,
+    // about 0.6 N off the true normal force. That part is physics, not tracking error.
+    assert!(
+        r.rms_measured < 0.1 && r.rms_true < 0.7 && r.max_abs_err < 1.0,
+        "{r:?}"
+    );
+}
+
+#[test]
+fn the_normal_force_tracks_a_sinusoidal_profile() {
+    let sc = scenario(0.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0");
+    let r = run(&sc, 14.0, 3.0, 0.01, Some((5.0, 2.0, 4.0)), no_motion);
+    println!("5 +- 2 N, 4 s period, flat, 10 mm/s: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(
+        r.rms_measured < 0.15 && r.rms_true < 0.2 && r.max_abs_err < 0.5,
+        "{r:?}"
+    );
+}
+
+#[test]
+fn the_operator_uneven_motion_is_followed_with_the_force_held() {
+    let sc = scenario(6.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0");
+    // Operator: 10 mm/s, a stop, 25 mm/s with some lateral wander.
+    let motion = |t: f64| {
+        let (vx, vy) = if t < 4.0 {
+            (0.01, 0.0)
+        } else if t < 5.0 {
+            (0.0, 0.0)
+        } else {
+            (0.025, 0.002 * (t * 2.0).sin())
+        };
+        MotionSetpoint {
+            vx,
+            vy,
+            yaw_rate: 0.0,
+            active: t > 1.0,
+        }
+    };
+    let r = run(&sc, 9.0, 2.0, 0.0, None, motion);
+    println!("constant 5 N, 6 deg, operator motion: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(r.cut_m > 0.1, "{}", r.cut_m);
+    assert!(
+        r.rms_measured < 0.3 && r.rms_true < 0.6 && r.max_abs_err < 1.5,
+        "{r:?}"
+    );
+    assert!(r.max_ik_err < 1e-3, "{r:?}");
+}
