@@ -926,7 +926,8 @@ fn the_driver_counts_slips_and_resynchronises_instead_of_bursting() {
     use kernel::svc::driver::{DriverConfig, run};
     use std::time::Duration;
     let mut slots = Vec::new();
-    // Every 10th tick takes 3.5 periods: it misses the next 3 deadlines.
+    // Every 10th tick takes 3.5 periods: the next 2 slots' windows pass entirely; the
+    // third slot's window holds the end of the long tick, so it runs at once, late.
     let stats = run(DriverConfig::new(Duration::from_millis(1)), 30, |k| {
         slots.push(k);
         if slots.len() % 10 == 0 {
@@ -935,14 +936,14 @@ fn the_driver_counts_slips_and_resynchronises_instead_of_bursting() {
     });
     assert_eq!(stats.ticks, 30);
     assert!(
-        stats.slips >= 6,
-        "at least 3 per long tick: {}",
+        stats.slips >= 4,
+        "at least 2 per long tick: {}",
         stats.slips
     );
     assert_eq!(*slots.last().unwrap(), 29 + stats.slips);
     // After a long tick the next one runs in a later slot, never in the missed ones.
     let gap = slots[10] - slots[9];
-    assert!(gap >= 4, "gap {gap}");
+    assert!(gap >= 3, "gap {gap}");
 }
 
 // ---------------------------------------------------------------- harness records

@@ -3,9 +3,11 @@
 //!
 //! Each deadline is `start + k * period`. The driver sleeps until shortly before the
 //! deadline (the OS wakes late by tens of microseconds), then spins to it. A tick that
-//! ends after the next deadline is an overrun: the missed slots are counted as slips and
-//! the driver resynchronises on the next deadline still ahead, instead of running the
-//! missed ticks back to back (bursting). [`DriverStats`] reports the achieved rate, the
+//! ends so late that the next slot's whole window `[deadline, deadline + period)` has
+//! passed is an overrun: the missed slots are counted as slips and the driver
+//! resynchronises on the slot whose window holds the present, instead of running the
+//! missed ticks back to back (bursting). A tick that starts late within its own window
+//! runs at once and counts as lateness, not as a slip. [`DriverStats`] reports the achieved rate, the
 //! wake-up jitter percentiles (from a fixed histogram: no allocation while running) and
 //! the slips.
 //!
@@ -128,17 +130,15 @@ pub fn run(cfg: DriverConfig, ticks: u64, mut tick: impl FnMut(u64)) -> DriverSt
         if i + 1 == ticks {
             break;
         }
-        // The next slot whose deadline is still ahead; skipped slots are slips.
+        // The next slot is the one whose window `[deadline, deadline + period)` holds
+        // now (run at once, late) or is still ahead; slots whose whole window passed
+        // are skipped and counted as slips. At most one tick per window: no burst.
         let done = monotonic_ns();
         let next = slot + 1;
         let next_deadline = start.saturating_add(next.saturating_mul(period));
-        if done > next_deadline {
-            let behind = (done - next_deadline) / period + 1;
-            slips += behind;
-            slot = next + behind;
-        } else {
-            slot = next;
-        }
+        let behind = done.saturating_sub(next_deadline) / period;
+        slips += behind;
+        slot = next + behind;
     }
     let elapsed = Duration::from_nanos(last_woke.saturating_sub(first_woke.unwrap_or(last_woke)));
     DriverStats {
