@@ -1,0 +1,1 @@
+//! F/T sensor component (being written).
