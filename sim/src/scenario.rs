@@ -90,6 +90,10 @@ pub struct ArmSpec {
     pub calibration_error_deg: f64,
     /// Posture the start-pose IK starts from and the driver's null space pulls towards (rad).
     pub comfort_q: [f64; 7],
+    /// Cable transmission stiffness per joint (N m / rad), between the motor (where the
+    /// encoder is) and the link; 0 = rigid (default). The encoders then miss the link's
+    /// deflection under the contact load.
+    pub transmission_stiffness: [f64; 7],
 }
 
 impl Default for ArmSpec {
@@ -117,6 +121,7 @@ impl Default for ArmSpec {
             calibration_error_m: 0.0003,
             calibration_error_deg: 0.02,
             comfort_q: [0.0, 0.6, 0.0, 1.9, 0.0, 0.65, 0.0],
+            transmission_stiffness: [0.0; 7],
         }
     }
 }
@@ -635,6 +640,7 @@ impl Scenario {
             pos(a.torque_limit[i], "arm.torque_limit")?;
             pos(a.encoder_counts_per_rev[i], "arm.encoder_counts_per_rev")?;
             fin(a.comfort_q[i], "arm.comfort_q")?;
+            nonneg(a.transmission_stiffness[i], "arm.transmission_stiffness")?;
             // Stability of the 1 kHz servo (held torque) with explicit integration.
             let dt = 1e-3;
             chk(

@@ -7,7 +7,9 @@
 //! Joint model (per joint, decoupled, gravity assumed compensated by the servo, as libbarrett
 //! does): `I qdd = tau + (J^T F)_i - b qd` with the servo torque
 //! `tau = sat(kp (q_cmd - q_enc) + kd (qd_cmd - qd), tau_max)` computed once per tick (a 1 kHz
-//! digital servo, held over the substeps), and hard stops at the joint limits. The contact force `F` couples the joints through the truth
+//! digital servo, held over the substeps), and hard stops at the joint limits. With
+//! `arm.transmission_stiffness` set, the encoders sit on the motor side of a massless cable:
+//! they read `q - (J^T F)_i / k_t` and the servo acts on that reading. The contact force `F` couples the joints through the truth
 //! Jacobian.
 
 use crate::kinematics::{FkFrames, JointVector, N_JOINTS, Pose, WamModel};
@@ -166,6 +168,8 @@ struct Servo {
     tau_max: JointVector,
     enc_step: JointVector,
     inv_enc_step: JointVector,
+    /// 1 / transmission stiffness (0 = rigid).
+    inv_trans: JointVector,
 }
 
 /// The simulator.
@@ -192,6 +196,7 @@ pub struct Sim {
     dt: f64,
     start_q: JointVector,
     raw: RawTruth,
+    tau_ext: JointVector,
     trig: [(f64, f64); N_JOINTS],
     trig_q: JointVector,
     trig_age: u32,
@@ -248,11 +253,14 @@ impl Sim {
             tau_max: a.torque_limit,
             enc_step: [0.0; N_JOINTS],
             inv_enc_step: [0.0; N_JOINTS],
+            inv_trans: [0.0; N_JOINTS],
         };
         for i in 0..N_JOINTS {
             servo.inv_inertia[i] = 1.0 / a.inertia[i];
             servo.enc_step[i] = 2.0 * core::f64::consts::PI / a.encoder_counts_per_rev[i];
             servo.inv_enc_step[i] = 1.0 / servo.enc_step[i];
+            let kt = a.transmission_stiffness[i];
+            servo.inv_trans[i] = if kt > 0.0 { 1.0 / kt } else { 0.0 };
         }
         let s = &sc.sensor;
         let sensor_params = SensorParams {
@@ -314,6 +322,7 @@ impl Sim {
                 sat: [false; N_JOINTS],
                 lim: [false; N_JOINTS],
             },
+            tau_ext: [0.0; N_JOINTS],
             trig: [(0.0, 1.0); N_JOINTS],
             trig_q: start_q,
             trig_age: 0,
@@ -331,6 +340,7 @@ impl Sim {
             self.q[i] = q[i].clamp(l.min, l.max);
         }
         self.qd = [0.0; N_JOINTS];
+        self.tau_ext = [0.0; N_JOINTS];
         self.cmd = JointCommand {
             q: self.q,
             qd: [0.0; N_JOINTS],
@@ -390,6 +400,13 @@ impl Sim {
         };
     }
 
+    /// Motor-side angle of joint `i` (where the encoder is): the link angle minus the cable's
+    /// stretch under the external torque (quasi-static, massless cable).
+    #[inline]
+    fn motor_q(&self, i: usize) -> f64 {
+        self.q[i] - self.tau_ext[i] * self.servo.inv_trans[i]
+    }
+
     /// Sines and cosines of the truth joint angles, tracked incrementally (angle-addition with
     /// a series for the small per-tick increment), recomputed exactly every 1000 ticks or after
     /// a large jump.
@@ -437,7 +454,7 @@ impl Sim {
         // The joint servo runs at the flight rate: torques from the encoders, held (ZOH).
         let mut tau = [0.0; N_JOINTS];
         for i in 0..N_JOINTS {
-            let q_meas = quant(self.q[i], sv.enc_step[i], sv.inv_enc_step[i]);
+            let q_meas = quant(self.motor_q(i), sv.enc_step[i], sv.inv_enc_step[i]);
             let t = sv.kp[i] * (cmd.q[i] - q_meas) + sv.kd[i] * (cmd.qd[i] - self.qd[i]);
             tau[i] = if t > sv.tau_max[i] {
                 sat[i] = true;
@@ -461,6 +478,7 @@ impl Sim {
             for i in 0..N_JOINTS {
                 let tau_ext =
                     jac[(0, i)] * c.force.x + jac[(1, i)] * c.force.y + jac[(2, i)] * c.force.z;
+                self.tau_ext[i] = tau_ext;
                 let qdd = (tau[i] + tau_ext - sv.viscous[i] * self.qd[i]) * sv.inv_inertia[i];
                 self.qd[i] += qdd * dt;
                 self.q[i] += self.qd[i] * dt;
@@ -491,7 +509,7 @@ impl Sim {
             qd: self.joint_state.qd,
         };
         for i in 0..N_JOINTS {
-            js.q[i] = quant(self.q[i], sv.enc_step[i], sv.inv_enc_step[i]);
+            js.q[i] = quant(self.motor_q(i), sv.enc_step[i], sv.inv_enc_step[i]);
             let raw = (js.q[i] - self.q_enc_prev[i]) / TICK_S;
             js.qd[i] += self.vel_alpha * (raw - js.qd[i]);
         }

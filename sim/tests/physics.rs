@@ -452,3 +452,75 @@ fn misalignment_truth_follows_the_sign_convention() {
     assert!((da + 1.0).abs() < 1e-3, "{da}");
     let _ = rot_x(0.0);
 }
+
+#[test]
+fn sensor_has_bias_white_noise_and_slow_drift() {
+    let sc = still(false);
+    let mut sim = Sim::new(&sc).unwrap();
+    // Lift the tool well clear of the blanket.
+    let mut q = *sim.start_q();
+    q[3] -= 0.3;
+    sim.reset_joints(&q);
+    let hold = *sim.command();
+    let scaling = *sim.scaling();
+    let mean_over = |sim: &mut Sim, n: usize| {
+        let (mut s, mut s2) = ([0.0f64; 6], [0.0f64; 6]);
+        for _ in 0..n {
+            sim.step(&hold).unwrap();
+            assert!(!sim.truth().in_contact);
+            let w = scaling.counts_to_wrench(&sim.ft_raw().counts);
+            for k in 0..6 {
+                s[k] += w[k];
+                s2[k] += w[k] * w[k];
+            }
+        }
+        let n = n as f64;
+        let mut m = [0.0; 6];
+        let mut sd = [0.0; 6];
+        for k in 0..6 {
+            m[k] = s[k] / n;
+            sd[k] = (s2[k] / n - m[k] * m[k]).max(0.0).sqrt();
+        }
+        (m, sd)
+    };
+    sim.step(&hold).unwrap();
+    let rs = sim.truth_model().fk_frames(&sim.truth().q).sensor.r;
+    let g = sim.tool_mass().gravity_wrench(&rs);
+    let (m0, sd0) = mean_over(&mut sim, 2000);
+    for k in 0..3 {
+        // Bias as configured (plus a little drift), noise about 0.02 N through the low-pass.
+        let b = m0[k] - g[k];
+        assert!((b - sc.sensor.bias[k]).abs() < 0.2, "bias {k}: {b}");
+        assert!(sd0[k] > 0.012 && sd0[k] < 0.03, "noise {k}: {}", sd0[k]);
+    }
+    // Two minutes later the offset has drifted, slowly and boundedly.
+    for _ in 0..120 {
+        mean_over(&mut sim, 1000);
+    }
+    let (m1, _) = mean_over(&mut sim, 2000);
+    let moved: f64 = (0..3).map(|k| (m1[k] - m0[k]).abs()).sum();
+    assert!(moved > 0.005 && moved < 0.6, "drift over 2 min: {moved}");
+}
+
+#[test]
+fn transmission_compliance_hides_link_deflection_from_the_encoders() {
+    let mut gaps = Vec::new();
+    for kt in [0.0, 300.0] {
+        let mut sc = still(true);
+        sc.arm.transmission_stiffness = [kt; N_JOINTS];
+        let mut sim = Sim::new(&sc).unwrap();
+        let mut drv = ReferenceDriver::new(&sc, &sim);
+        drive(&mut sim, &mut drv, 4000);
+        let tr = sim.truth();
+        assert!(tr.in_contact && (tr.normal_force_n - 5.0).abs() < 0.5);
+        let seen = sim.nominal_model().fk(&sim.joint_state().q);
+        gaps.push((seen.p - tr.tip.p).norm());
+    }
+    // Rigid: only encoder quantization separates the two (no calibration error here).
+    assert!(gaps[0] < 5e-5, "rigid gap {}", gaps[0]);
+    // Compliant cables: the encoders miss a deflection under the 5 N load.
+    assert!(
+        gaps[1] > 4.0 * gaps[0] && gaps[1] > 2e-4,
+        "compliant gap {gaps:?}"
+    );
+}
