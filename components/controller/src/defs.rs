@@ -216,11 +216,11 @@ kernel::params! {
     /// Parameters of the hybrid controller.
     pub enum ControllerParam {
         /// Proportional gain of the force law (v_z per newton of error).
-        ForceKp = 0x00: f64 = 0.002, range(0.0, 0.05) in "m/s/N",
+        ForceKp = 0x00: f64 = 0.003, range(0.0, 0.05) in "m/s/N",
         /// Integral gain of the force law.
-        ForceKi = 0x01: f64 = 0.01, range(0.0, 1.0) in "m/s/(N s)",
+        ForceKi = 0x01: f64 = 0.04, range(0.0, 1.0) in "m/s/(N s)",
         /// Largest share of v_z the integral term may hold (anti-windup clamp).
-        IntegralLimit = 0x02: f64 = 0.004, range(0.0, 0.05) in "m/s",
+        IntegralLimit = 0x02: f64 = 0.008, range(0.0, 0.05) in "m/s",
         /// Speed limit along z_c under force control.
         MaxNormalSpeed = 0x03: f64 = 0.01, range(0.0005, 0.05) in "m/s",
         /// Blanket stiffness for the desired-force-rate feed-forward (0: none).

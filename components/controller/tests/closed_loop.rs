@@ -140,10 +140,30 @@ fn run(
     profile: Option<(f64, f64, f64)>,
     motion: impl Fn(f64) -> MotionSetpoint,
 ) -> Run {
+    run_with(sc, seconds, settle_s, speed, profile, motion, &[])
+}
+
+/// [`run`] with some parameters changed from their defaults.
+fn run_with(
+    sc: &Scenario,
+    seconds: f64,
+    settle_s: f64,
+    speed: f64,
+    profile: Option<(f64, f64, f64)>,
+    motion: impl Fn(f64) -> MotionSetpoint,
+    params: &[(&str, f64)],
+) -> Run {
     let mut sim = Sim::new(sc).unwrap();
     let mut ad = Adapter::new(&sim, sc.sensor.tip_m, 100.0);
     let mut h = Harness::new(HybridController::new(*sim.nominal_model()));
     h.load_defaults();
+    for (name, v) in params {
+        assert_eq!(
+            h.set_param(name, kernel::Value::F64(*v)),
+            CmdStatus::Ok,
+            "{name}"
+        );
+    }
     let mut cmd = JointCommand {
         q: *sim.start_q(),
         qd: [0.0; 7],
@@ -304,8 +324,131 @@ fn the_operator_uneven_motion_is_followed_with_the_force_held() {
     assert_eq!(r.final_mode, Mode::Cutting);
     assert!(r.cut_m > 0.1, "{}", r.cut_m);
     assert!(
-        r.rms_measured < 0.3 && r.rms_true < 0.6 && r.max_abs_err < 1.5,
+        r.rms_measured < 0.15 && r.rms_true < 0.6 && r.max_abs_err < 1.5,
         "{r:?}"
     );
     assert!(r.max_ik_err < 1e-3, "{r:?}");
+}
+
+/// The scenario's operator profile, without its random jitter and wander: each segment's
+/// velocity, reached under the operator's acceleration limit.
+fn operator_of(sc: &Scenario) -> impl Fn(f64) -> MotionSetpoint + use<> {
+    let o = sc.operator.clone();
+    // Precompute at 1 ms (the test's tick) so that the closure is a lookup.
+    let n = (sc.run.duration_s * 1000.0) as usize + 2;
+    let mut v = [0.0f64; 2];
+    let mut table = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = k as f64 * 1e-3;
+        let mut target = [0.0; 2];
+        if t >= o.start_s {
+            let mut end = o.start_s;
+            for s in &o.segment {
+                end += s.duration_s;
+                if t < end {
+                    target = [s.vx_mps, s.vy_mps];
+                    break;
+                }
+            }
+        }
+        let dv = [target[0] - v[0], target[1] - v[1]];
+        let norm = dv[0].hypot(dv[1]);
+        let lim = o.max_accel_mps2 * 1e-3;
+        if norm > lim {
+            v[0] += dv[0] * lim / norm;
+            v[1] += dv[1] * lim / norm;
+        } else {
+            v = target;
+        }
+        table.push(v);
+    }
+    move |t: f64| {
+        let k = ((t * 1000.0).round() as usize).min(table.len() - 1);
+        MotionSetpoint {
+            vx: table[k][0],
+            vy: table[k][1],
+            yaw_rate: 0.0,
+            active: true,
+        }
+    }
+}
+
+fn sweep_10() -> Scenario {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sim/scenarios/sweep_10.toml");
+    Scenario::load(&path).unwrap()
+}
+
+#[test]
+fn the_sweep_10_cut_at_up_to_42_mm_s_holds_the_force() {
+    // The paper's first experiment: 10 deg misalignment, uneven operator speed up to 4.2 cm/s
+    // (the surface then runs away at 7.4 mm/s along z_c), two stops, seams.
+    let sc = sweep_10();
+    let r = run(&sc, sc.run.duration_s, 3.0, 0.0, None, operator_of(&sc));
+    println!("sweep_10, constant 5 N: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(r.rms_measured < 0.2 && r.max_abs_err < 1.5, "{r:?}");
+}
+
+#[test]
+fn the_sweep_10_cut_tracks_the_sinusoidal_force_of_the_second_experiment() {
+    let sc = sweep_10();
+    let r = run(
+        &sc,
+        sc.run.duration_s,
+        3.0,
+        0.0,
+        Some((5.0, 2.0, 4.0)),
+        operator_of(&sc),
+    );
+    println!("sweep_10, 5 +- 2 N: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(r.rms_measured < 0.2 && r.max_abs_err < 1.5, "{r:?}");
+}
+
+/// Not a check: prints the force error of the sweep_10 cut for a few gain choices
+/// (`cargo test -p controller --test closed_loop gain_survey -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn gain_survey() {
+    let sc = sweep_10();
+    for kp in [0.002, 0.003, 0.004, 0.006] {
+        for (ki, lim) in [
+            (0.0, 0.0),
+            (0.01, 0.008),
+            (0.02, 0.008),
+            (0.04, 0.008),
+            (0.08, 0.008),
+        ] {
+            for ff in [0.0, 12400.0] {
+                let p = [
+                    ("ForceKp", kp),
+                    ("ForceKi", ki),
+                    ("IntegralLimit", lim),
+                    ("FfStiffness", ff),
+                ];
+                let c = run_with(&sc, sc.run.duration_s, 3.0, 0.0, None, operator_of(&sc), &p);
+                let s = run_with(
+                    &sc,
+                    sc.run.duration_s,
+                    3.0,
+                    0.0,
+                    Some((5.0, 2.0, 4.0)),
+                    operator_of(&sc),
+                    &p,
+                );
+                println!(
+                    "kp {kp} ki {ki} lim {lim} ff {ff}: constant rms {:.3} max {:.2} | sinusoid rms {:.3} max {:.2} | events {:?} {:?}",
+                    c.rms_measured,
+                    c.max_abs_err,
+                    s.rms_measured,
+                    s.max_abs_err,
+                    c.bad_events,
+                    s.bad_events
+                );
+            }
+        }
+    }
 }

@@ -193,18 +193,31 @@ fn force_above_desired_moves_the_tip_along_plus_z_c() {
 fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     let mut r = Rig::new();
     r.cutting(0.0);
-    r.wrench = wrench(0.0, 4.0);
+    r.wrench = wrench(0.0, 4.5);
     r.run(2000);
-    // 1 N of error for 2 s would integrate 2 N s; the clamp holds its share of v_z at 4 mm/s.
+    // 0.5 N of error for 2 s would integrate 1 N s (40 mm/s at ki = 0.04); the clamp holds the
+    // integral's share of v_z at 8 mm/s, plus 1.5 mm/s from kp = 0.003.
     assert!(
-        (r.h.tlm_f64("IntegralTerm") + 0.004).abs() < 1e-12,
+        (r.h.tlm_f64("IntegralTerm") + 0.008).abs() < 1e-12,
         "{}",
         r.h.tlm_f64("IntegralTerm")
     );
     assert!(
-        (r.h.tlm_f64("TwistVz") + 0.006).abs() < 1e-9,
+        (r.h.tlm_f64("TwistVz") + 0.0095).abs() < 1e-9,
         "{}",
         r.h.tlm_f64("TwistVz")
+    );
+    // 1 N of error: kp e + the integral would pass the 10 mm/s limit; the integral stops
+    // growing where the output saturates (7 mm/s), below its clamp.
+    let mut r = Rig::new();
+    r.cutting(0.0);
+    r.wrench = wrench(0.0, 4.0);
+    r.run(2000);
+    let it = r.h.tlm_f64("IntegralTerm");
+    assert!(it > -0.0071 && it < -0.0069, "{it}");
+    assert!(
+        (r.h.tlm_f64("TwistVz") + 0.01).abs() < 1e-4,
+        "at the limit, within one step"
     );
     // A large error saturates v_z by the P term alone: the integral does not grow at all.
     let mut r = Rig::new();
