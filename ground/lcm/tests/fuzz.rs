@@ -12,7 +12,11 @@ use lcm::types::{PacketT, TelemetryT};
 use lcm::wire::{self, Complete, Limits, Reassembler};
 use proptest::prelude::*;
 
-const LIMITS: Limits = Limits { max_message_size: 400_000, max_buffers: 4, max_total_bytes: 600_000 };
+const LIMITS: Limits = Limits {
+    max_message_size: 400_000,
+    max_buffers: 4,
+    max_total_bytes: 600_000,
+};
 
 fn datagrams(seq: u32, ch: &str, data: &[u8]) -> Vec<Vec<u8>> {
     let mut out = Vec::new();
@@ -28,7 +32,14 @@ fn datagrams(seq: u32, ch: &str, data: &[u8]) -> Vec<Vec<u8>> {
 
 /// A datagram that is mostly a plausible LC03 fragment header with random fields.
 fn fragmentish() -> impl Strategy<Value = Vec<u8>> {
-    (any::<u8>(), 0u32..1_000_000, 0u32..500_000, 0u16..8, 0u16..8, prop::collection::vec(any::<u8>(), 0..3000))
+    (
+        any::<u8>(),
+        0u32..1_000_000,
+        0u32..500_000,
+        0u16..8,
+        0u16..8,
+        prop::collection::vec(any::<u8>(), 0..3000),
+    )
         .prop_map(|(seq, size, off, no, n, body)| {
             let mut v = b"LC03".to_vec();
             v.extend_from_slice(&u32::from(seq % 4).to_be_bytes());
@@ -46,7 +57,8 @@ fn any_datagram() -> impl Strategy<Value = Vec<u8>> {
         prop::collection::vec(any::<u8>(), 0..100),
         prop::collection::vec(any::<u8>(), 0..70_000),
         fragmentish(),
-        prop::collection::vec(any::<u8>(), 0..200).prop_map(|b| [b"LC02\0\0\0\0".as_slice(), &b].concat()),
+        prop::collection::vec(any::<u8>(), 0..200)
+            .prop_map(|b| [b"LC02\0\0\0\0".as_slice(), &b].concat()),
     ]
 }
 
