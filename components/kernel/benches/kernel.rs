@@ -391,7 +391,9 @@ fn packets(c: &mut Criterion) {
             let mut buf = [0u8; MAX_PACKET];
             b.iter(|| {
                 let n = black_box(p).encode(&mut buf).unwrap();
-                Packet::decode(black_box(&buf[..n])).unwrap()
+                let q = Packet::decode(black_box(&buf[..n])).unwrap();
+                // Used in place, as the deframer does (not moved out of the loop).
+                black_box(&q);
             });
         });
     }

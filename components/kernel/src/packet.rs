@@ -17,7 +17,10 @@ pub const MAX_CMD_ARGS: usize = 64;
 /// The most channel values in one telemetry packet.
 pub const MAX_TLM_ENTRIES: usize = 24;
 
-const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+/// Slice-by-16 tables (16 KiB, built at compile time): several times faster than the
+/// byte-wise default on the link's hot path. A `static`, so the tables exist once.
+static CRC: crc::Crc<u32, crc::Table<16>> =
+    crc::Crc::<u32, crc::Table<16>>::new(&crc::CRC_32_ISO_HDLC);
 
 /// The type of a packet, in its header.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
