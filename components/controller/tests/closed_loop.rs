@@ -18,6 +18,10 @@ const TARE_S: f64 = 0.3;
 const START_S: f64 = 0.5;
 
 fn scenario(misalignment_deg: f64, profile: &str) -> Scenario {
+    scenario_with(misalignment_deg, profile, 0.004)
+}
+
+fn scenario_with(misalignment_deg: f64, profile: &str, thickness_m: f64) -> Scenario {
     let text = format!(
         r#"
 [run]
@@ -32,7 +36,7 @@ misalignment_y_deg = {misalignment_deg}
 offset_m = 0.0005
 
 [blanket]
-thickness_m = 0.004
+thickness_m = {thickness_m}
 stiffness_n_per_m = 12400.0
 variation = 0.2
 correlation_length_m = 0.03
@@ -451,4 +455,17 @@ fn gain_survey() {
             }
         }
     }
+}
+
+#[test]
+fn pressing_through_a_thin_blanket_is_a_dig_in_and_the_cutter_retracts() {
+    // A 0.8 mm blanket carries at most ~10 N before the plate; asking for 12 N goes through.
+    let sc = scenario_with(0.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0", 0.0008);
+    let r = run(&sc, 6.0, 1.0, 0.01, Some((12.0, 0.0, 4.0)), no_motion);
+    println!("thin blanket, 12 N: {r:?}");
+    assert!(
+        r.bad_events.contains(&"DigIn"),
+        "the sim's report or the force/motion check: {r:?}"
+    );
+    assert_eq!(r.final_mode, Mode::Hold, "retracted, then held: {r:?}");
 }
