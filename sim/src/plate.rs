@@ -270,15 +270,21 @@ impl Plate {
             self.anchor = p + fs / self.kt;
         }
         let vt = v - n * n.dot(v);
-        let mut ft = if slipping { fs } else { fs - self.ct * vt };
-        let ft_mag = ft.norm();
-        if ft_mag > fmax && ft_mag > 0.0 {
-            ft *= fmax / ft_mag;
-        }
+        let (ft, ft_mag) = if slipping {
+            (fs, fmax)
+        } else {
+            let f = fs - self.ct * vt;
+            let m = f.norm();
+            if m > fmax {
+                (f * (fmax / m), fmax)
+            } else {
+                (f, m)
+            }
+        };
         ContactResult {
             force: n * fnorm + ft,
             normal_n: fnorm,
-            tangential_n: ft.norm(),
+            tangential_n: ft_mag,
             penetration_m: pen,
             k_local: k,
             in_contact: true,

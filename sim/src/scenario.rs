@@ -416,7 +416,8 @@ pub enum ScenarioError {
     Invalid {
         /// Dotted path of the field, e.g. `blanket.thickness_m`.
         field: String,
-        /// 1-based line of the field (0 when it was defaulted, not written).
+        /// 1-based line of the field (0 when it is not written in the file: a default, or a
+        /// property of several fields such as an unreachable plate).
         line: usize,
         /// What is wrong.
         message: String,
@@ -450,7 +451,7 @@ impl fmt::Display for ScenarioError {
                 if *line > 0 {
                     write!(f, "scenario line {line}: field `{field}`: {message}")
                 } else {
-                    write!(f, "scenario field `{field}` (default): {message}")
+                    write!(f, "scenario field `{field}`: {message}")
                 }
             }
         }

@@ -62,13 +62,27 @@ impl Jr3Scaling {
     /// Wrench (right-handed sensor frame) to counts, rounded and clamped at full scale. Returns
     /// the counts and per-channel saturation flags.
     pub fn wrench_to_counts(&self, w: &[f64; 6]) -> ([i16; 6], [bool; 6]) {
+        self.wrench_to_counts_with(w, &self.counts_per_unit())
+    }
+
+    /// Counts per N or N m of each channel, sign included (what
+    /// [`Jr3Scaling::wrench_to_counts`] multiplies by).
+    pub fn counts_per_unit(&self) -> [f64; 6] {
+        let mut k = [0.0; 6];
+        for i in 0..6 {
+            k[i] = self.sign[i] / self.lsb(i);
+        }
+        k
+    }
+
+    fn wrench_to_counts_with(&self, w: &[f64; 6], k: &[f64; 6]) -> ([i16; 6], [bool; 6]) {
         let mut c = [0i16; 6];
         let mut sat = [false; 6];
         let fs = f64::from(COUNTS_FULL_SCALE);
         for i in 0..6 {
             // Round half to even with the 1.5 * 2^52 trick (cheap, exact in this range).
             const MAGIC: f64 = 6_755_399_441_055_744.0;
-            let x = (w[i] * self.sign[i] / self.lsb(i)).clamp(-1e9, 1e9);
+            let x = (w[i] * k[i]).clamp(-1e9, 1e9);
             let x = (x + MAGIC) - MAGIC;
             let x = if x.is_nan() { 0.0 } else { x };
             if x >= fs {
@@ -146,6 +160,7 @@ pub struct Sensor {
     drift_a: f64,
     drift_b: [f64; 6],
     drift_tick: u32,
+    k_counts: [f64; 6],
     sample: FtRaw,
     primed: bool,
 }
@@ -183,6 +198,7 @@ impl Sensor {
             drift_a,
             drift_b,
             drift_tick: 0,
+            k_counts: p.scaling.counts_per_unit(),
             sample: FtRaw::default(),
             primed: false,
         }
@@ -225,7 +241,10 @@ impl Sensor {
                 self.filt[i] += self.lp_alpha * (v[i] - self.filt[i]);
             }
         }
-        let (counts, saturated) = self.p.scaling.wrench_to_counts(&self.filt);
+        let (counts, saturated) = self
+            .p
+            .scaling
+            .wrench_to_counts_with(&self.filt, &self.k_counts);
         self.sample = FtRaw {
             counts,
             saturated,
