@@ -37,6 +37,8 @@ pub struct JointCommand {
 /// What the joint encoders give.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct JointState {
+    /// Reading counter (one per tick; for watchdogs).
+    pub seq: u64,
     /// Time of the reading (s).
     pub t_s: f64,
     /// Encoder-quantized joint positions (rad).
@@ -353,6 +355,7 @@ impl Sim {
             );
         }
         self.joint_state = JointState {
+            seq: self.steps,
             t_s: self.t_s,
             q: self.q_enc_prev,
             qd: [0.0; N_JOINTS],
@@ -504,6 +507,7 @@ impl Sim {
         self.t_s = self.steps as f64 * TICK_S;
         // Encoders and differenced velocity.
         let mut js = JointState {
+            seq: self.steps,
             t_s: self.t_s,
             q: [0.0; N_JOINTS],
             qd: self.joint_state.qd,

@@ -349,7 +349,10 @@ fn encoders_are_quantized() {
     let sc = still(true);
     let mut sim = Sim::new(&sc).unwrap();
     let cmd = *sim.command();
+    assert_eq!(sim.joint_state().seq, 0);
     sim.step(&cmd).unwrap();
+    sim.step(&cmd).unwrap();
+    assert_eq!(sim.joint_state().seq, 2, "one reading per tick");
     for i in 0..N_JOINTS {
         let step = 2.0 * std::f64::consts::PI / sc.arm.encoder_counts_per_rev[i];
         let counts = sim.joint_state().q[i] / step;
