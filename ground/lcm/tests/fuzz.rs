@@ -63,7 +63,12 @@ fn any_datagram() -> impl Strategy<Value = Vec<u8>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    // A fixed seed keeps runs reproducible; the regression file keeps past failures.
+    #![proptest_config(ProptestConfig {
+        cases: 256,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x4c43_3033),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn arbitrary_datagrams_never_panic_and_memory_stays_bounded(
@@ -101,7 +106,9 @@ proptest! {
         if drop_one {
             d.remove((seed as usize >> 8) % n);
         }
-        let mut r = Reassembler::new(LIMITS);
+        // Room for every noise message besides ours, so the limits never evict ours.
+        let roomy = Limits { max_buffers: 8, max_total_bytes: 8 * LIMITS.max_message_size, ..LIMITS };
+        let mut r = Reassembler::new(roomy);
         let other = SocketAddr::from(([127, 0, 0, 2], 9));
         let me = SocketAddr::from(([127, 0, 0, 1], 9));
         let mut done = 0;
