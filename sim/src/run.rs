@@ -158,8 +158,10 @@ pub fn run_scenario(
             }
         }
         last_p = tr.tip.p;
-        if let (Some(w), Some(m)) = (csv.as_mut(), drv.last_measurement()) {
+        if let (Some(w), true) = (csv.as_mut(), drv.last_measurement().is_some()) {
             if sim.steps() % every == 0 {
+                // The flight-side view of the readings at this row's time (same as the truth).
+                let m = drv.measure_now(sim.joint_state(), sim.ft_raw());
                 let q = m.tip.quaternion_wxyz();
                 // Contact force along the true z_c (what a perfect sensor would give as fz_n).
                 let f = nalgebra::Vector3::from(tr.contact_force);
