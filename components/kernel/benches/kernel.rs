@@ -208,6 +208,33 @@ fn ports(c: &mut Criterion) {
         });
         assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
     });
+    g.throughput(criterion::Throughput::Elements(16));
+    g.bench_function(
+        "sync port: 16 sends + one routing pass (per 16 calls)",
+        |b| {
+            let mut p = pair();
+            b.iter(|| {
+                {
+                    let (_, mut ctx) = p.src.split(&mut p.bus);
+                    for i in 0..16 {
+                        ctx.send(SrcOut::Sync(0, black_box(i)));
+                    }
+                }
+                p.propagate();
+            });
+            assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+        },
+    );
+    g.bench_function("direct function calls (16, baseline)", |b| {
+        let mut sum = 0u64;
+        b.iter(|| {
+            for i in 0..16 {
+                direct_add(&mut sum, black_box(i));
+            }
+        });
+        black_box(sum);
+    });
+    g.throughput(criterion::Throughput::Elements(1));
     g.bench_function("queued port: send + route onto queue + dispatch", |b| {
         let mut p = pair();
         b.iter(|| {
@@ -257,7 +284,9 @@ fn events(c: &mut Criterion) {
                 a: black_box(1),
                 b: 2.0,
             });
-            black_box(p.bus.events.pop())
+            // Take it off the bus again (in place), so the bus never fills.
+            let e = p.bus.events.pop();
+            black_box(&e);
         });
     });
     g.bench_function("emit + route to the event log + forward", |b| {
