@@ -196,6 +196,26 @@ impl<'a> Decoder<'a> {
     pub fn f64(&mut self) -> Result<f64, DecodeError> {
         Ok(f64::from_bits(self.u64()?))
     }
+    /// Reads a fixed-size `double` array (one bounds check for the whole array).
+    pub fn f64_array<const N: usize>(&mut self) -> Result<[f64; N], DecodeError> {
+        let b = self.take(N * 8)?;
+        let mut out = [0.0; N];
+        for (o, c) in out.iter_mut().zip(b.chunks_exact(8)) {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(c);
+            *o = f64::from_bits(u64::from_be_bytes(a));
+        }
+        Ok(out)
+    }
+    /// Reads a fixed-size `float` array (one bounds check for the whole array).
+    pub fn f32_array<const N: usize>(&mut self) -> Result<[f32; N], DecodeError> {
+        let b = self.take(N * 4)?;
+        let mut out = [0.0; N];
+        for (o, c) in out.iter_mut().zip(b.chunks_exact(4)) {
+            *o = f32::from_bits(u32::from_be_bytes([c[0], c[1], c[2], c[3]]));
+        }
+        Ok(out)
+    }
     /// Reads a `string`.
     pub fn string(&mut self, field: &'static str) -> Result<String, DecodeError> {
         let n = self.i32()?;
@@ -296,6 +316,16 @@ mod tests {
         assert_eq!(d.string("s").unwrap(), "hi");
         assert!(d.bool().unwrap());
         assert_eq!(d.remaining(), 0);
+        let mut e = Encoder::default();
+        for v in [1.0, -2.5, 1e300] {
+            e.f64(v);
+        }
+        e.f32(0.25);
+        e.f32(-3.0);
+        let mut d = Decoder::new(&e.buf);
+        assert_eq!(d.f64_array::<3>().unwrap(), [1.0, -2.5, 1e300]);
+        assert_eq!(d.f32_array::<2>().unwrap(), [0.25, -3.0]);
+        assert!(d.f32_array::<1>().is_err());
         assert!(matches!(d.u8(), Err(DecodeError::Truncated { .. })));
     }
 

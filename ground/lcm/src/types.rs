@@ -149,32 +149,35 @@ impl LcmType for TelemetryT {
         e.string("status", &self.status)
     }
     fn decode_one(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
-        let mut t = TelemetryT {
-            utime: d.i64()?,
-            seq: d.i32()?,
-            mode: d.i8()?,
-            in_contact: d.bool()?,
-            ..Default::default()
-        };
-        for v in &mut t.joint_pos {
-            *v = d.f64()?;
-        }
-        for v in &mut t.joint_vel {
-            *v = d.f64()?;
-        }
-        for v in &mut t.wrench {
-            *v = d.f32()?;
-        }
-        t.tool_pos = Vec3T::decode_one(d)?;
-        t.plate_normal = Vec3T::decode_one(d)?;
+        let utime = d.i64()?;
+        let seq = d.i32()?;
+        let mode = d.i8()?;
+        let in_contact = d.bool()?;
+        let joint_pos = d.f64_array::<7>()?;
+        let joint_vel = d.f64_array::<7>()?;
+        let wrench = d.f32_array::<6>()?;
+        let tool_pos = Vec3T::decode_one(d)?;
+        let plate_normal = Vec3T::decode_one(d)?;
         let n = d.i16()?;
         let n = d.check_len("points", i64::from(n), Vec3T::MIN_SIZE)?;
-        t.points.reserve_exact(n);
+        let mut points = Vec::with_capacity(n);
         for _ in 0..n {
-            t.points.push(Vec3T::decode_one(d)?);
+            points.push(Vec3T::decode_one(d)?);
         }
-        t.status = d.string("status")?;
-        Ok(t)
+        let status = d.string("status")?;
+        Ok(TelemetryT {
+            utime,
+            seq,
+            mode,
+            in_contact,
+            joint_pos,
+            joint_vel,
+            wrench,
+            tool_pos,
+            plate_normal,
+            points,
+            status,
+        })
     }
 }
 
