@@ -10,7 +10,7 @@
 //!    then sent with `valid = false` (the last good value, never NaN); `Recovered` when all
 //!    are gone;
 //! 2. converts counts to N and N m in the right-handed sensor frame through the
-//!    [`Jr3Scaling`](model::Jr3Scaling) (which undoes the raw frame's flipped `Fz`, `Mz`);
+//!    [`Jr3Scaling`] (which undoes the raw frame's flipped `Fz`, `Mz`);
 //! 3. removes the tool's weight for the current sensor orientation
 //!    ([`ToolMass::gravity_wrench`](model::ToolMass::gravity_wrench)) and the bias (`TARE`);
 //! 4. moves the wrench to the cutter tip (moment about the tip: `m - p x f`, `p` the tip in
