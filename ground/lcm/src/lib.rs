@@ -380,7 +380,9 @@ impl Lcm {
                 true
             }),
             Receiver::Memq(q) => {
-                // Bounded by the queue's capacity plus what arrives while draining.
+                // Past the deadline, at most a queue's worth more unmatched messages are
+                // skipped, so a publisher flooding other channels cannot hold this here.
+                let mut overdue = 0usize;
                 while let Some(m) = q.pop(deadline) {
                     if subs.iter().any(|s| s.re.is_match(&m.channel)) {
                         let r = MessageRef {
@@ -392,6 +394,12 @@ impl Lcm {
                         return Ok(true);
                     }
                     self.unmatched_memq += 1;
+                    if deadline.is_some_and(|d| Instant::now() >= d) {
+                        overdue += 1;
+                        if overdue >= q.capacity() {
+                            break;
+                        }
+                    }
                 }
                 Ok(false)
             }

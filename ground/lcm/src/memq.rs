@@ -65,6 +65,10 @@ impl Memq {
         self.lock().dropped_full
     }
 
+    pub(crate) fn capacity(&self) -> usize {
+        self.capacity
+    }
+
     pub(crate) fn len(&self) -> usize {
         self.lock().queue.len()
     }

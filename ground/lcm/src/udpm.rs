@@ -18,6 +18,10 @@ use socket2::{Domain, Protocol, Socket, Type};
 use crate::url::UdpmParams;
 use crate::wire::{self, Complete, Limits, MAX_DATAGRAM, Reassembler};
 
+/// Datagrams still read after the deadline of a bounded wait (so a zero timeout drains what
+/// is already queued, up to this many, before giving up).
+const OVERDUE_BUDGET: usize = 256;
+
 /// The sending half: cheap to clone, `Send`, shareable between threads.
 #[derive(Debug)]
 pub(crate) struct UdpmSender {
@@ -154,6 +158,7 @@ impl UdpmReceiver {
         deadline: Option<Instant>,
         accept: &mut dyn FnMut(&str, &[u8]) -> bool,
     ) -> Result<bool, crate::Error> {
+        let mut overdue = 0usize;
         loop {
             match self.sock.recv_from(&mut self.buf) {
                 Ok((n, from)) => {
@@ -167,6 +172,14 @@ impl UdpmReceiver {
                             return Ok(true);
                         }
                         self.reasm.stats.unmatched += 1;
+                    }
+                    // A stream of unwanted datagrams must not keep a bounded wait from
+                    // returning: past the deadline, stop after a bounded number more.
+                    if deadline.is_some_and(|d| Instant::now() >= d) {
+                        overdue += 1;
+                        if overdue >= OVERDUE_BUDGET {
+                            return Ok(false);
+                        }
                     }
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => {

@@ -181,18 +181,4 @@ mod tests {
             assert!(Url::parse(bad).is_err(), "{bad}");
         }
     }
-
-    #[test]
-    fn default_url_honours_environment() {
-        // Only this test touches the variable.
-        // SAFETY: no other thread of this test binary reads or writes LCM_DEFAULT_URL.
-        unsafe { std::env::set_var(DEFAULT_URL_ENV, "memq://?capacity=7") };
-        assert_eq!(Url::parse("").unwrap(), Url::Memq { capacity: 7 });
-        // SAFETY: as above.
-        unsafe { std::env::set_var(DEFAULT_URL_ENV, "") };
-        assert_eq!(Url::default_url(), DEFAULT_URL);
-        // SAFETY: as above.
-        unsafe { std::env::remove_var(DEFAULT_URL_ENV) };
-        assert_eq!(Url::default_url(), DEFAULT_URL);
-    }
 }

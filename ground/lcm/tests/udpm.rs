@@ -180,3 +180,31 @@ fn hostile_datagrams_are_dropped_counted_and_memory_stays_bounded() {
         "reassembly bounded: {bufs} buffers, {bytes} bytes"
     );
 }
+
+#[test]
+fn a_backlog_of_unwanted_messages_does_not_hold_a_zero_timeout_wait() {
+    require_netns();
+    let mut lcm = Lcm::new(&url(7724)).unwrap();
+    lcm.subscribe("WANTED").unwrap();
+    // 1000 unwanted datagrams queued in the socket (loopback delivers as they are sent).
+    for _ in 0..1000 {
+        lcm.publish("NOISE", &[0; 200]).unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    // A zero-timeout wait reads a bounded number (256) past its deadline, then returns.
+    assert!(lcm.recv_timeout(Some(Duration::ZERO)).unwrap().is_none());
+    assert_eq!(lcm.stats().datagrams, 256);
+    assert!(lcm.recv_timeout(Some(Duration::ZERO)).unwrap().is_none());
+    assert_eq!(lcm.stats().datagrams, 512);
+    // A wanted message behind the backlog is still reached by the following calls.
+    lcm.publish("WANTED", b"w").unwrap();
+    let mut got = None;
+    for _ in 0..10 {
+        if let Some(m) = lcm.recv_timeout(Some(Duration::ZERO)).unwrap() {
+            got = Some(m);
+            break;
+        }
+    }
+    assert_eq!(got.unwrap().data, b"w");
+    assert_eq!(lcm.stats().unmatched, 1000);
+}
