@@ -196,18 +196,47 @@ fn bad_uplink_packets_raise_events_and_good_ones_still_get_through() {
 }
 
 #[test]
-fn command_queue_overflow_is_counted_and_reported() {
+fn commands_left_unanswered_never_block_the_command_path() {
     let mut d = started();
-    // 32 commands that never answer fill the dispatcher's table of commands in flight...
-    for s in 0..32 {
+    // 33 commands that never answer: one more than the dispatcher tracks in flight.
+    for s in 0..33 {
         d.send(TOY_HOLD, 100 + s, &[]);
     }
-    assert_eq!(d.toy.comp.held.len(), 32);
-    // ...so the next ones wait in its queue (16 deep); the 17th is refused.
-    for s in 0..17 {
-        d.send(TOY_SET, 200 + s, &postcard(&(1u32,)));
+    assert_eq!(d.toy.comp.held.len(), 33, "every one was dispatched");
+    let forgotten = d.ground_events_named("cmd_disp.FORGOTTEN");
+    assert_eq!(forgotten.len(), 1);
+    assert_eq!(forgotten[0].severity, kernel::Severity::WarningHi);
+    assert_eq!(
+        &forgotten[0].args[..],
+        &[Value::U32(TOY_HOLD), Value::U32(100)],
+        "the oldest is the one forgotten"
+    );
+    // Commanding still works.
+    d.send(TOY_SET, 7, &postcard(&(3u32,)));
+    assert_eq!(d.response(7), Some(CmdStatus::Ok));
+    assert_eq!(d.toy.comp.value, 3);
+}
+
+#[test]
+fn command_queue_overflow_is_counted_and_reported() {
+    let seq = Sequencer::from_text("R0 toy.SET 9\n", TestDeployment::INSTANCES);
+    let mut d = deployment(seq, None);
+    d.start();
+    d.send(SEQ_RUN, 1, &[]);
+    // In one slot: a burst of 16 commands up the link, and the sequencer sends its own.
+    let f = frame(TOY_SET, 200, &postcard(&(1u32,)));
+    for _ in 0..16 {
+        let (c, mut ctx) = d.deframer.split(&mut d.bus);
+        c.on_bytes(&mut ctx, 0, &f);
     }
+    {
+        let (c, mut ctx) = d.seq.split(&mut d.bus);
+        kernel::Component::schedule(c, &mut ctx);
+    }
+    // One routing pass moves all 17 onto the 16-deep command queue: one is refused.
+    d.propagate();
     assert_eq!(d.bus.drops.async_queue, 1);
+    assert_eq!(d.toy.comp.sets, 16);
     d.run(100);
     let ev = d.ground_events_named("cmd_disp.QUEUE_FULL");
     assert_eq!(ev.len(), 1, "events: {:?}", d.ground_events());
@@ -215,6 +244,9 @@ fn command_queue_overflow_is_counted_and_reported() {
     assert_eq!(d.ground_tlm("cmd_disp.REFUSED"), Some(Value::U32(1)));
     assert_eq!(d.ground_tlm("health.QUEUE_DROPS"), Some(Value::U32(1)));
     assert_eq!(d.ground_events_named("health.DROPS").len(), 1);
+    // The refused one was the last in: the deframer's 16th; the sequencer's went first
+    // (instances route in declaration order) and its sequence completed.
+    assert_eq!(d.ground_events_named("seq.COMPLETED").len(), 1);
 }
 
 #[test]

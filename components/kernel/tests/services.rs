@@ -138,6 +138,30 @@ fn dispatcher_queue_overflow_is_refused_counted_and_reported_once() {
 }
 
 #[test]
+fn dispatcher_forgets_the_oldest_command_in_flight_rather_than_stall() {
+    use kernel::svc::dispatcher::MAX_PENDING;
+    let mut h = Harness::with_base(Dispatcher::new(), 0x0100_0000);
+    for s in 0..=MAX_PENDING as u32 {
+        assert!(h.comp.accept(1, cmd(0x1000, s)));
+        dispatch_next(&mut h, true);
+    }
+    let e = h.assert_event("Forgotten");
+    assert_eq!(&e.args[..], &[Value::U32(0x1000), Value::U32(0)]);
+    assert_eq!(h.events_named("Forgotten").len(), 1);
+    // The forgotten command's late answer is not forwarded; the others' are.
+    h.invoke(|d, ctx| d.on_response(ctx, &resp(0x1000, 0, CmdStatus::Ok)));
+    h.invoke(|d, ctx| d.on_response(ctx, &resp(0x1000, 1, CmdStatus::Ok)));
+    h.invoke(|d, ctx| d.on_response(ctx, &resp(0x1000, 32, CmdStatus::Ok)));
+    assert_eq!(
+        h.sent(),
+        [
+            &DispatcherOut::Status(1, resp(0x1000, 1, CmdStatus::Ok)),
+            &DispatcherOut::Status(1, resp(0x1000, 32, CmdStatus::Ok))
+        ]
+    );
+}
+
+#[test]
 fn dispatcher_noop_answers_ok_and_unknown_local_opcodes_are_invalid() {
     let mut h = Harness::new(Dispatcher::new());
     assert_eq!(h.command(DispatcherCmd::Noop {}), Some(CmdStatus::Ok));

@@ -34,6 +34,9 @@ crate::events! {
         InvalidOpcode = 0x03 { opcode: u32 } WarningLo "invalid opcode {}",
         /// The command queue was full and a command was refused.
         QueueFull = 0x04 { dropped: u32 } WarningHi "command queue full ({} dropped so far)" throttle 10,
+        /// The table of commands in flight was full: the oldest one is no longer tracked
+        /// (its response, if it ever comes, is not forwarded).
+        Forgotten = 0x05 { opcode: u32, seq: u32 } WarningHi "opcode {} (seq {}) forgotten: too many commands in flight" throttle 10,
     }
 }
 
@@ -107,9 +110,8 @@ impl DispatchService for Dispatcher {
     }
 
     fn next(&mut self) -> Option<(PortNum, CommandPacket)> {
-        if self.pending.is_full() {
-            return None;
-        }
+        // Never wait for room in the table of commands in flight: a component that never
+        // answers would otherwise stop all commanding, including the commands to recover.
         self.cmd_in.pop()
     }
 
@@ -121,7 +123,11 @@ impl DispatchService for Dispatcher {
         found: bool,
     ) {
         self.dispatched = self.dispatched.saturating_add(1);
-        // `next` only hands out a command when there is room, so this push succeeds.
+        if self.pending.is_full() {
+            // The oldest command in flight (the table is kept in dispatch order).
+            let (opcode, seq, _) = self.pending.remove(0);
+            ctx.event(DispatcherEvent::Forgotten { opcode, seq });
+        }
         let _ = self.pending.push((cmd.opcode, cmd.seq, port));
         let port32 = u32::try_from(port).unwrap_or(u32::MAX);
         ctx.event(DispatcherEvent::Dispatched {
@@ -149,7 +155,7 @@ impl DispatchService for Dispatcher {
         else {
             return;
         };
-        let (_, _, port) = self.pending.swap_remove(i);
+        let (_, _, port) = self.pending.remove(i);
         if r.status == CmdStatus::Ok {
             ctx.event(DispatcherEvent::Completed {
                 opcode: r.opcode,
