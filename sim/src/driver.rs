@@ -96,9 +96,13 @@ impl FlightView {
     }
 }
 
-/// Operator model state.
+/// The operator model: the scenario's segments made uneven (slow random speed modulation,
+/// lateral wander across the motion, an acceleration limit, the speed limit). Sampled once per
+/// 1 ms tick; deterministic from the seed (its own noise stream). Usable alone, e.g. to turn a
+/// scenario into the operator's realised motion for a teleoperation link.
 #[derive(Debug, Clone)]
-struct Operator {
+pub struct OperatorModel {
+    rng: Noise,
     segments: Vec<SegmentSpec>,
     start_s: f64,
     vmax: f64,
@@ -114,9 +118,34 @@ struct Operator {
     seg_end: f64,
 }
 
-impl Operator {
-    /// Commanded cutter-frame velocity (vx, vy) and yaw rate (rad/s) at time t.
-    fn update(&mut self, t: f64, dt: f64, rng: &mut Noise) -> ([f64; 2], f64) {
+impl OperatorModel {
+    /// The operator of a scenario (noise stream 4 of its seed).
+    pub fn new(sc: &Scenario) -> Self {
+        let o = &sc.operator;
+        let first_end = o.start_s + o.segment.first().map(|s| s.duration_s).unwrap_or(0.0);
+        Self {
+            rng: Noise::new(sc.run.seed, 4),
+            segments: o.segment.clone(),
+            start_s: o.start_s,
+            vmax: o.max_speed_mps,
+            amax: o.max_accel_mps2,
+            jitter: o.speed_jitter,
+            jitter_a: (-1e-3 / o.jitter_tau_s).exp(),
+            wander: o.wander_mps,
+            wander_a: (-1e-3 / o.wander_tau_s).exp(),
+            x_jit: 0.0,
+            x_wan: 0.0,
+            v: [0.0; 2],
+            seg: 0,
+            seg_end: first_end,
+        }
+    }
+
+    /// Advance one 1 ms tick to time `t`: the commanded cutter-frame velocity `(vx, vy)` (m/s)
+    /// and the yaw rate about z_c (rad/s).
+    pub fn update(&mut self, t: f64) -> ([f64; 2], f64) {
+        let dt = crate::sim::TICK_S;
+        let rng = &mut self.rng;
         self.x_jit =
             self.jitter_a * self.x_jit + (1.0 - self.jitter_a.powi(2)).sqrt() * rng.gauss();
         self.x_wan =
@@ -179,9 +208,8 @@ pub struct ReferenceDriver {
     q_cmd: JointVector,
     r_cmd: nalgebra::Matrix3<f64>,
     comfort: JointVector,
-    op: Operator,
+    op: OperatorModel,
     oracle: Option<OracleCorrectionSpec>,
-    rng: Noise,
     last: Option<Measurement>,
     stats: DriverStats,
 }
@@ -192,8 +220,6 @@ impl ReferenceDriver {
         let model = *sim.nominal_model();
         let q0 = *sim.start_q();
         let r_cmd = model.fk(&q0).r;
-        let o = &sc.operator;
-        let first_end = o.start_s + o.segment.first().map(|s| s.duration_s).unwrap_or(0.0);
         Self {
             view: FlightView::new(model, *sim.scaling(), *sim.tool_mass()),
             model,
@@ -201,23 +227,8 @@ impl ReferenceDriver {
             q_cmd: q0,
             r_cmd,
             comfort: q0,
-            op: Operator {
-                segments: o.segment.clone(),
-                start_s: o.start_s,
-                vmax: o.max_speed_mps,
-                amax: o.max_accel_mps2,
-                jitter: o.speed_jitter,
-                jitter_a: (-1e-3 / o.jitter_tau_s).exp(),
-                wander: o.wander_mps,
-                wander_a: (-1e-3 / o.wander_tau_s).exp(),
-                x_jit: 0.0,
-                x_wan: 0.0,
-                v: [0.0; 2],
-                seg: 0,
-                seg_end: first_end,
-            },
+            op: OperatorModel::new(sc),
             oracle: sc.driver.oracle_correction.clone(),
-            rng: Noise::new(sc.run.seed, 4),
             last: None,
             stats: DriverStats::default(),
         }
@@ -267,7 +278,7 @@ impl ReferenceDriver {
         let f_des = self.sc.desired_force(t);
         let vn = (d.admittance_gain * (m.fz_n - f_des))
             .clamp(-d.max_normal_speed_mps, d.max_normal_speed_mps);
-        let (vxy, yaw) = self.op.update(t, dt, &mut self.rng);
+        let (vxy, yaw) = self.op.update(t);
         let mut wy = 0.0;
         if let Some(o) = &self.oracle {
             if t >= o.start_s {

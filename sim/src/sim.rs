@@ -7,10 +7,10 @@
 //! Joint model (per joint, decoupled, gravity assumed compensated by the servo, as libbarrett
 //! does): `I qdd = tau + (J^T F)_i - b qd` with the servo torque
 //! `tau = sat(kp (q_cmd - q_enc) + kd (qd_cmd - qd), tau_max)` computed once per tick (a 1 kHz
-//! digital servo, held over the substeps), and hard stops at the joint limits. With
-//! `arm.transmission_stiffness` set, the encoders sit on the motor side of a massless cable:
-//! they read `q - (J^T F)_i / k_t` and the servo acts on that reading. The contact force `F` couples the joints through the truth
-//! Jacobian.
+//! digital servo, held over the substeps), and hard stops at the joint limits. The contact
+//! force `F` couples the joints through the truth Jacobian. With `arm.transmission_stiffness`
+//! set, the encoders sit on the motor side of a massless cable: they read `q - (J^T F)_i / k_t`
+//! and the servo acts on that reading.
 
 use crate::kinematics::{FkFrames, JointVector, N_JOINTS, Pose, WamModel};
 use crate::noise::Noise;

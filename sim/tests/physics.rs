@@ -527,3 +527,38 @@ fn transmission_compliance_hides_link_deflection_from_the_encoders() {
         "compliant gap {gaps:?}"
     );
 }
+
+#[test]
+fn operator_is_uneven_within_its_limits_and_stops_when_told() {
+    use sim::driver::OperatorModel;
+    let sc = parse(&scenario_text(
+        "speed_jitter = 0.5\nwander_mps = 0.002\n[[operator.segment]]\nduration_s = 5.0\nvx_mps = 0.04\n[[operator.segment]]\nduration_s = 2.0\n[[operator.segment]]\nduration_s = 3.0\nvx_mps = 0.02\nyaw_rate_deg_s = 10.0\n",
+        true,
+    ));
+    let mut op = OperatorModel::new(&sc);
+    let mut op2 = OperatorModel::new(&sc);
+    let (mut vmin, mut vmax, mut lat): (f64, f64, f64) = (1.0, 0.0, 0.0);
+    for k in 0..12_000 {
+        let t = k as f64 * 1e-3;
+        let (v, yaw) = op.update(t);
+        assert_eq!((v, yaw), op2.update(t), "deterministic");
+        let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
+        assert!(speed <= 0.042 + 1e-12, "over the speed limit: {speed}");
+        if t < 1.0 {
+            assert_eq!(speed, 0.0, "no motion before start_s");
+        }
+        if (2.5..5.5).contains(&t) {
+            vmin = vmin.min(v[0]);
+            vmax = vmax.max(v[0]);
+            lat = lat.max(v[1].abs());
+        }
+        if (6.8..8.0).contains(&t) {
+            assert!(speed < 1e-12 && yaw == 0.0, "the stop holds still at {t}");
+        }
+        if (8.5..11.0).contains(&t) {
+            assert!((yaw - 10f64.to_radians()).abs() < 1e-12);
+        }
+    }
+    assert!(vmax - vmin > 0.005, "speed should vary: {vmin} .. {vmax}");
+    assert!(lat > 2e-4, "lateral wander expected: {lat}");
+}
