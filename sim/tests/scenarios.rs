@@ -275,3 +275,31 @@ fn csv_rows_hold_what_the_flight_side_would_see() {
     }
     assert!(n > 700);
 }
+
+#[test]
+fn finer_physics_steps_and_faster_sensor_give_the_same_physics() {
+    let mut results = Vec::new();
+    for (sub, rate) in [(2, 1000.0), (8, 8000.0)] {
+        let mut sc = Scenario::load(&scenarios_dir().join("sweep_10.toml")).unwrap();
+        sc.run.duration_s = 9.0;
+        sc.sim.substeps = sub;
+        sc.sim.sensor_rate_hz = rate;
+        let s = run_scenario(&sc, None, 100.0).unwrap();
+        assert_eq!(s.dig_in_ticks, 0);
+        results.push(s);
+    }
+    let (a, b) = (&results[0], &results[1]);
+    assert!(
+        (a.mean_fz_n - b.mean_fz_n).abs() < 0.03 * a.mean_fz_n,
+        "{} vs {}",
+        a.mean_fz_n,
+        b.mean_fz_n
+    );
+    assert!(
+        (a.path_m - b.path_m).abs() < 0.01 * a.path_m,
+        "{} vs {}",
+        a.path_m,
+        b.path_m
+    );
+    assert!((a.alpha_end_deg - b.alpha_end_deg).abs() < 0.02);
+}
