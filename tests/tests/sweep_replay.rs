@@ -58,16 +58,25 @@ fn sweep_misalignments_are_recovered_within_0_2_deg() {
 
 #[test]
 fn patch_corner_makes_the_normal_observable() {
+    // Each angle must agree with the truth within its own reported uncertainty (3 sigma, plus
+    // 0.05 deg for the truth's own jitter), and never by a degree or more.
     let text = sim_csv("patch");
     let samples = parse_csv(&text).unwrap();
     let truth = read_columns(&text, &["t_s", "true_alpha_deg", "true_beta_deg"]).unwrap();
     let (mut straight, mut full) = (0, 0);
-    let (mut worst_a, mut worst_b) = (0.0f64, 0.0f64);
+    let (mut worst_a, mut worst_b, mut worst_z) = (0.0f64, 0.0f64, 0.0f64);
     run(&samples, Params::default(), |e| {
         let i = samples.partition_point(|s| s.t_s < e.t_s);
         assert_eq!(truth[i][0], e.t_s);
         let ea = e.alpha_e_deg() - truth[i][1];
+        let sa = e.alpha_sigma_rad.to_degrees();
+        assert!(
+            ea.abs() < 3.0 * sa + 0.05,
+            "t {}: alpha {ea} deg, sigma {sa}",
+            e.t_s
+        );
         worst_a = worst_a.max(ea.abs());
+        worst_z = worst_z.max(ea.abs() / sa);
         match e.observability {
             Observability::AboutYc => {
                 assert_eq!(e.beta_rad, None);
@@ -75,7 +84,14 @@ fn patch_corner_makes_the_normal_observable() {
             }
             Observability::Full => {
                 let eb = e.beta_rad.unwrap().to_degrees() - truth[i][2];
+                let sb = e.beta_sigma_rad.unwrap().to_degrees();
+                assert!(
+                    eb.abs() < 3.0 * sb + 0.05,
+                    "t {}: beta {eb} deg, sigma {sb}",
+                    e.t_s
+                );
                 worst_b = worst_b.max(eb.abs());
+                worst_z = worst_z.max(eb.abs() / sb);
                 full += 1;
             }
         }
@@ -83,8 +99,8 @@ fn patch_corner_makes_the_normal_observable() {
     .unwrap();
     println!(
         "patch: {straight} about-y_c, {full} full estimates; worst alpha {worst_a:.3} deg, \
-         worst beta {worst_b:.3} deg"
+         worst beta {worst_b:.3} deg, worst error/sigma {worst_z:.2}"
     );
     assert!(straight > 20 && full > 100, "{straight} {full}");
-    assert!(worst_a < 0.5 && worst_b < 0.5, "{worst_a} {worst_b}");
+    assert!(worst_a < 1.0 && worst_b < 1.0, "{worst_a} {worst_b}");
 }
