@@ -287,3 +287,75 @@ fn runs_are_bit_identical() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn random_bits_and_extremes_never_panic_and_are_accounted_for() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2024);
+    let extremes = [
+        0.0,
+        -0.0,
+        1e-300,
+        -1e-300,
+        f64::MIN_POSITIVE,
+        1e5,
+        -1e5,
+        9.9e4,
+        1e4,
+        -1e4,
+        f64::MAX,
+        f64::MIN,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        1.0,
+    ];
+    for method in [Method::Svd, Method::Incremental] {
+        let mut est = Estimator::new(Params {
+            method,
+            n_min: 16,
+            ..Params::default()
+        })
+        .unwrap();
+        let mut t = 0.0;
+        let mut estimates = 0;
+        for i in 0..20_000u32 {
+            let mut pick = |rng: &mut rand_chacha::ChaCha8Rng| -> f64 {
+                match rng.random_range(0..4) {
+                    0 => f64::from_bits(rng.random()),
+                    1 => extremes[rng.random_range(0..extremes.len())],
+                    _ => rng.random_range(-2.0..2.0),
+                }
+            };
+            t += 0.01;
+            let q = if i % 3 == 0 {
+                [
+                    pick(&mut rng),
+                    pick(&mut rng),
+                    pick(&mut rng),
+                    pick(&mut rng),
+                ]
+            } else {
+                [1.0, 0.0, 0.0, 0.0]
+            };
+            let s = Sample {
+                t_s: if i % 5 == 0 { pick(&mut rng) } else { t },
+                p_base: [pick(&mut rng), pick(&mut rng), pick(&mut rng)],
+                fz_n: pick(&mut rng),
+                q_cutter_to_base: q,
+            };
+            if let Update::Estimate(e) = est.push(s) {
+                estimates += 1;
+                assert!(e.alpha_e_rad.is_finite() && e.alpha_sigma_rad >= 0.0);
+                // Algorithm 2 as printed peaks at vel_max * upper / (upper - lower).
+                assert!(e.corr_y_deg_s.abs() <= 0.05 * 3.0 / 2.5 + 1e-12);
+            }
+        }
+        let c = *est.counters();
+        assert_eq!(c.pushed, 20_000);
+        assert_eq!(c.pushed, c.rejected.total() + c.not_sampled + c.sampled);
+        assert_eq!(c.sampled, c.estimates + c.no_estimate);
+        assert_eq!(c.estimates, estimates);
+        assert!(c.rejected.total() > 5_000);
+    }
+}
