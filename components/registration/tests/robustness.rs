@@ -320,7 +320,7 @@ fn random_bits_and_extremes_never_panic_and_are_accounted_for() {
         let mut t = 0.0;
         let mut estimates = 0;
         for i in 0..20_000u32 {
-            let mut pick = |rng: &mut rand_chacha::ChaCha8Rng| -> f64 {
+            let pick = |rng: &mut rand_chacha::ChaCha8Rng| -> f64 {
                 match rng.random_range(0..4) {
                     0 => f64::from_bits(rng.random()),
                     1 => extremes[rng.random_range(0..extremes.len())],
