@@ -61,6 +61,8 @@ impl std::error::Error for CsvError {}
 /// Reads the named numeric columns of a CSV text: one `Vec<f64>` per row, in the order of
 /// `names`. Blank lines are skipped; "nan" and "inf" parse (the estimator rejects them).
 pub fn read_columns(text: &str, names: &[&str]) -> Result<Vec<Vec<f64>>, CsvError> {
+    // A UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate();
     let header = loop {
         match lines.next() {
@@ -230,6 +232,15 @@ mod tests {
         assert_eq!(s[0].t_s, 1.5);
         assert_eq!(s[0].p_base, [1.0, 2.0, 3.0]);
         assert_eq!(s[0].fz_n, 4.5);
+        assert_eq!(s[0].q_cutter_to_base, [1.0, 0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn bom_and_crlf_are_accepted() {
+        let text = "\u{feff}t_s,px_m,py_m,pz_m,fz_n,qw,qx,qy,qz\r\n1,2,3,4,5,1,0,0,0\r\n";
+        let s = parse_csv(text).unwrap();
+        assert_eq!(s.len(), 1);
+        assert_eq!(s[0].t_s, 1.0);
         assert_eq!(s[0].q_cutter_to_base, [1.0, 0.0, 0.0, 0.0]);
     }
 
