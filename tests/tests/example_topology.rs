@@ -2,6 +2,8 @@
 //! uplink (good, malformed, unknown-opcode and out-of-range commands), its dictionary
 //! generated; and two runs give identical downlinks.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use kernel::packet::{Body, CommandPacket, Packet};
 use kernel::time::{Clock, SimClock};
 use kernel::{CmdStatus, Value};

@@ -2,6 +2,8 @@
 //! input, reports feedback, counts and dig-in on its ports, refuses bad commands without
 //! integrating them, and injects faults on command.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use kernel::CmdStatus;
 use kernel::harness::Harness;
 use sim::Scenario;

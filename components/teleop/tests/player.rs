@@ -1,5 +1,7 @@
 //! The teleop player, specified through the mocked-port harness.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use kernel::CmdStatus;
 use kernel::Value;
 use kernel::harness::Harness;
