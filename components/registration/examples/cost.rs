@@ -1,6 +1,7 @@
 //! Per-sample cost of both methods, best of several repetitions (robust to a loaded machine):
-//! `cargo run --release -p registration --example cost`. The criterion bench
-//! (`cargo bench -p registration`) is the reference; this is a quick cross-check.
+//! `cargo run --release -p registration --example cost [svd|incremental]`. The criterion bench
+//! (`cargo bench -p registration`) is the reference; this is a quick cross-check (and, under
+//! `perf stat -e instructions:u`, a load-independent one).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -26,7 +27,11 @@ fn sample(i: u64) -> Sample {
 
 fn main() -> Result<(), registration::ParamError> {
     const N: u64 = 20_000;
-    for method in [Method::Svd, Method::Incremental] {
+    let only = std::env::args().nth(1);
+    for (name, method) in [("svd", Method::Svd), ("incremental", Method::Incremental)] {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
         let mut est = Box::new(Estimator::new(Params {
             method,
             ..Params::default()

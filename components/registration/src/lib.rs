@@ -41,6 +41,8 @@
 
 #![cfg_attr(not(feature = "std"), no_std)]
 
+#[cfg(feature = "component")]
+pub mod component;
 pub mod estimator;
 pub mod math;
 pub mod params;

@@ -1,0 +1,300 @@
+//! The registration estimator as a framework component: cutter pose (from the arm driver)
+//! and contact wrench (from the F/T sensor) in, the correction angular velocity out, at the
+//! paper's 100 Hz. Table I is its parameter set (settable by command, validated as a whole);
+//! estimate, uncertainty, normal, stiffness, correlation, window fill, observability and
+//! correction are telemetry; estimation starting, compensation turning on or off and
+//! correction starting or ending are events.
+
+use crate::estimator::{Compensation, Estimate, Estimator, Observability, Sample, Update};
+use crate::params::{Method, ParamError, Params};
+use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
+use kernel::{CmdStatus, Component, ComponentKind};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use wam::{ArmState, Correction, Wrench};
+
+kernel::commands! {
+    /// Commands of the registration component.
+    pub enum RegCmd {
+        /// Empties the window and starts estimating afresh.
+        Reset = 0x00 {},
+    }
+}
+
+kernel::events! {
+    /// Events of the registration component.
+    pub enum RegEvent {
+        /// The first estimate since start or reset.
+        EstimationStarted = 0x00 { alpha_e_deg: f64, samples: u32 } ActivityHi "estimation started: alpha_e {} deg from {} samples",
+        /// Stiffness compensation turned on.
+        CompensationOn = 0x01 { k_n_per_m: f64 } ActivityLo "stiffness compensation on, k = {} N/m",
+        /// Stiffness compensation turned off.
+        CompensationOff = 0x02 { reason: u8 } ActivityLo "stiffness compensation off (reason {})",
+        /// The correction started.
+        CorrectionStarted = 0x03 { alpha_e_deg: f64 } ActivityHi "correction started at alpha_e {} deg",
+        /// The correction ended.
+        CorrectionEnded = 0x04 { alpha_e_deg: f64 } ActivityHi "correction ended at alpha_e {} deg",
+        /// The full plate normal became observable.
+        NormalObservable = 0x05 { beta_deg: f64 } ActivityHi "full normal observable: beta {} deg",
+        /// Samples were rejected (non-finite or out of range).
+        SamplesRejected = 0x06 { total: u32 } WarningLo "{} samples rejected so far" throttle 10,
+        /// The window was reset by command.
+        WasReset = 0x07 {} ActivityHi "window reset",
+    }
+}
+
+kernel::telemetry! {
+    /// Channels of the registration component.
+    pub enum RegTlm {
+        /// Estimated misalignment about y_c.
+        AlphaEDeg = 0x00: f64 in "deg",
+        /// Its 1-sigma uncertainty.
+        AlphaSigmaDeg = 0x01: f64 in "deg",
+        /// Estimated misalignment about x_c (0 until observable).
+        BetaEDeg = 0x02: f64 in "deg",
+        /// Plate normal in the cutter frame, x.
+        NormalX = 0x03: f64,
+        /// Plate normal in the cutter frame, y.
+        NormalY = 0x04: f64,
+        /// Plate normal in the cutter frame, z.
+        NormalZ = 0x05: f64,
+        /// Fitted stiffness (0 when not applied, as in the paper's Fig. 9).
+        StiffnessNPerM = 0x06: f64 in "N/m",
+        /// Correlation of (dz, df) over the window.
+        Correlation = 0x07: f64,
+        /// Window fill (0..1).
+        WindowFill = 0x08: f64,
+        /// 0 none, 1 about y_c, 2 full normal.
+        Observability = 0x09: u8 [on_change],
+        /// Correction rate about y_c.
+        CorrYDegS = 0x0a: f64 in "deg/s",
+        /// Correction rate about x_c.
+        CorrXDegS = 0x0b: f64 in "deg/s",
+        /// Estimates made.
+        Estimates = 0x0c: u32,
+        /// Samples rejected.
+        Rejected = 0x0d: u32 [on_change],
+    }
+}
+
+kernel::params! {
+    /// Parameters of the registration component (Table I and the correlation test).
+    pub enum RegParam {
+        /// l_min: minimum distance between accepted samples.
+        LMin = 0x00: f64 = 4.2e-4, range(1.0e-6, 0.01) in "m",
+        /// N_min: samples in the window.
+        NMin = 0x01: u32 = 300, range(8, 1024),
+        /// f_nom: the force the samples are shifted to.
+        FNom = 0x02: f64 = 0.0, range(-50.0, 50.0) in "N",
+        /// alpha_e_upper: above it, full correction speed.
+        AlphaUpperDeg = 0x03: f64 = 3.0, range(0.01, 45.0) in "deg",
+        /// alpha_e_lower: below it, no correction.
+        AlphaLowerDeg = 0x04: f64 = 0.5, range(0.0, 45.0) in "deg",
+        /// vel_max: the correction speed.
+        VelMaxDegS = 0x05: f64 = 0.05, range(0.0, 5.0) in "deg/s",
+        /// Correlation threshold of the stiffness test.
+        CorrThreshold = 0x06: f64 = 0.5, range(0.0, 1.0),
+        /// Stiffness compensation on.
+        Compensation = 0x07: bool = true, range(false, true),
+        /// O(1) incremental PCA instead of the SVD of the window.
+        Incremental = 0x08: bool = true, range(false, true),
+    }
+}
+
+/// Output ports of the registration component.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RegOut {
+    /// The correction, every cycle.
+    Correction(PortNum, Correction),
+}
+
+/// The registration component.
+pub struct RegistrationComponent {
+    est: Box<Estimator>,
+    arm: ArmState,
+    wrench: Wrench,
+    last: Option<Estimate>,
+    started: bool,
+    compensating: bool,
+    correcting: bool,
+    full: bool,
+    reported_rejects: u64,
+}
+
+impl RegistrationComponent {
+    /// A component with Table I's parameters and the O(1) estimator (start-up: allocates
+    /// the window once).
+    pub fn new() -> Result<Self, ParamError> {
+        Self::with_params(Params { method: Method::Incremental, ..Params::default() })
+    }
+
+    /// A component with these estimator parameters.
+    pub fn with_params(params: Params) -> Result<Self, ParamError> {
+        Ok(Self {
+            est: Box::new(Estimator::new(params)?),
+            arm: ArmState::default(),
+            wrench: Wrench::default(),
+            last: None,
+            started: false,
+            compensating: false,
+            correcting: false,
+            full: false,
+            reported_rejects: 0,
+        })
+    }
+
+    /// The latest estimate.
+    pub fn last_estimate(&self) -> Option<&Estimate> {
+        self.last.as_ref()
+    }
+
+    /// The estimator (its counters and parameters).
+    pub fn estimator(&self) -> &Estimator {
+        &self.est
+    }
+
+    /// Input port: the arm state (cutter pose).
+    pub fn on_arm_state(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, s: &ArmState) {
+        self.arm = *s;
+    }
+
+    /// Input port: the contact wrench (normal force).
+    pub fn on_wrench(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, w: &Wrench) {
+        self.wrench = *w;
+    }
+
+    fn report(&mut self, ctx: &mut Ctx<'_, Self>, e: &Estimate) {
+        let alpha_deg = e.alpha_e_deg();
+        if !self.started {
+            self.started = true;
+            ctx.event(RegEvent::EstimationStarted { alpha_e_deg: alpha_deg, samples: e.window_len as u32 });
+        }
+        match e.compensation {
+            Compensation::Applied { k_n_per_m } if !self.compensating => {
+                self.compensating = true;
+                ctx.event(RegEvent::CompensationOn { k_n_per_m });
+            }
+            Compensation::Applied { .. } => {}
+            ref other if self.compensating => {
+                self.compensating = false;
+                let reason = match other {
+                    Compensation::Disabled => 1,
+                    Compensation::NoForceVariation => 2,
+                    Compensation::LowCorrelation => 3,
+                    _ => 4,
+                };
+                ctx.event(RegEvent::CompensationOff { reason });
+            }
+            _ => {}
+        }
+        let correcting = e.corr_y_deg_s != 0.0 || e.corr_x_deg_s != 0.0;
+        if correcting != self.correcting {
+            self.correcting = correcting;
+            if correcting {
+                ctx.event(RegEvent::CorrectionStarted { alpha_e_deg: alpha_deg });
+            } else {
+                ctx.event(RegEvent::CorrectionEnded { alpha_e_deg: alpha_deg });
+            }
+        }
+        let full = e.observability == Observability::Full;
+        if full && !self.full {
+            ctx.event(RegEvent::NormalObservable { beta_deg: e.beta_rad.unwrap_or(0.0).to_degrees() });
+        }
+        self.full = full;
+        ctx.tlm(RegTlm::AlphaEDeg(alpha_deg));
+        ctx.tlm(RegTlm::AlphaSigmaDeg(e.alpha_sigma_rad.to_degrees()));
+        ctx.tlm(RegTlm::BetaEDeg(e.beta_rad.unwrap_or(0.0).to_degrees()));
+        ctx.tlm(RegTlm::NormalX(e.normal_cutter[0]));
+        ctx.tlm(RegTlm::NormalY(e.normal_cutter[1]));
+        ctx.tlm(RegTlm::NormalZ(e.normal_cutter[2]));
+        ctx.tlm(RegTlm::StiffnessNPerM(e.stiffness_n_per_m().unwrap_or(0.0)));
+        ctx.tlm(RegTlm::Correlation(e.correlation.unwrap_or(0.0)));
+        ctx.tlm(RegTlm::Observability(match e.observability {
+            Observability::AboutYc => 1,
+            Observability::Full => 2,
+        }));
+        ctx.tlm(RegTlm::CorrYDegS(e.corr_y_deg_s));
+        ctx.tlm(RegTlm::CorrXDegS(e.corr_x_deg_s));
+    }
+
+    fn params_with(&self, p: RegParam) -> Params {
+        let mut q = *self.est.params();
+        match p {
+            RegParam::LMin(v) => q.l_min_m = v,
+            RegParam::NMin(v) => q.n_min = v as usize,
+            RegParam::FNom(v) => q.f_nom_n = v,
+            RegParam::AlphaUpperDeg(v) => q.alpha_upper_deg = v,
+            RegParam::AlphaLowerDeg(v) => q.alpha_lower_deg = v,
+            RegParam::VelMaxDegS(v) => q.vel_max_deg_s = v,
+            RegParam::CorrThreshold(v) => q.corr_threshold = v,
+            RegParam::Compensation(v) => q.compensation = v,
+            RegParam::Incremental(v) => q.method = if v { Method::Incremental } else { Method::Svd },
+        }
+        q
+    }
+}
+
+/// The unit quaternion `[w, x, y, z]` of a rotation matrix.
+fn quaternion(r: &nalgebra::Matrix3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    [q.w, q.i, q.j, q.k]
+}
+
+impl Component for RegistrationComponent {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = RegOut;
+    type Cmd = RegCmd;
+    type Event = RegEvent;
+    type Tlm = RegTlm;
+    type Param = RegParam;
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        let mut corr = Correction::default();
+        if self.arm.valid && self.wrench.valid {
+            let sample = Sample {
+                t_s: ctx.now().as_secs_f64(),
+                p_base: [self.arm.tip_p.x, self.arm.tip_p.y, self.arm.tip_p.z],
+                fz_n: self.wrench.f.z,
+                q_cutter_to_base: quaternion(&self.arm.tip_r),
+            };
+            match self.est.push(sample) {
+                Update::Estimate(e) => {
+                    self.report(ctx, &e);
+                    self.last = Some(e);
+                }
+                Update::NoEstimate(_) => self.last = None,
+                Update::NotSampled { .. } | Update::Rejected(_) => {}
+            }
+        }
+        if let Some(e) = &self.last {
+            let w = e.correction_rad_s();
+            corr = Correction { omega: Vector3::new(w[0], w[1], w[2]), alpha_e: e.alpha_e_rad, valid: true };
+        }
+        ctx.send(RegOut::Correction(0, corr));
+        let c = self.est.counters();
+        let rejected = c.rejected.total();
+        if rejected != self.reported_rejects {
+            self.reported_rejects = rejected;
+            ctx.event(RegEvent::SamplesRejected { total: rejected as u32 });
+        }
+        ctx.tlm(RegTlm::WindowFill(self.est.window_fill()));
+        ctx.tlm(RegTlm::Estimates(c.estimates as u32));
+        ctx.tlm(RegTlm::Rejected(rejected as u32));
+    }
+
+    fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: RegCmd, _t: CmdToken) -> CmdReply {
+        match cmd {
+            RegCmd::Reset {} => {
+                self.est.reset();
+                self.last = None;
+                self.started = false;
+                ctx.event(RegEvent::WasReset {});
+                CmdReply::Done(CmdStatus::Ok)
+            }
+        }
+    }
+
+    fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: RegParam) -> Result<(), CmdStatus> {
+        let q = self.params_with(p);
+        self.est.set_params(q).map_err(|_| CmdStatus::ValidationError)
+    }
+}
