@@ -25,7 +25,7 @@ offset_m = 0.0005
 thickness_m = 0.004
 stiffness_n_per_m = 12400.0
 variation = 0.2
-correlation_length_m = 0.03
+correlation_length_m = 0.08
 damping_n_s_per_m = 25.0
 
 # The cut rides along the edge of a taped seam and crosses two others.

@@ -204,7 +204,7 @@ impl Default for BlanketSpec {
             thickness_m: 0.004,
             stiffness_n_per_m: 12_400.0,
             variation: 0.2,
-            correlation_length_m: 0.03,
+            correlation_length_m: 0.08,
             damping_n_s_per_m: 25.0,
             wall_stiffness_n_per_m: 4.0e5,
             friction_mu: 0.5,
