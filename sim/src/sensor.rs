@@ -2,9 +2,10 @@
 //! sample type, and the sensor model (tool weight, bias, drift, noise, low-pass, quantization,
 //! saturation).
 //!
-//! Channels are `[Fx, Fy, Fz, Mx, My, Mz]`. The raw frame is left-handed like the JR3's: the
-//! `Fz` and `Mz` channels are reported with their sign flipped relative to the right-handed sensor
-//! frame of [`crate::kinematics`]. [`Jr3Scaling::counts_to_wrench`] undoes the scaling and the
+//! Channels are `[Fx, Fy, Fz, Mx, My, Mz]`. The raw frame is left-handed like the JR3's: its z
+//! axis is the right-handed sensor frame's (of [`crate::kinematics`]) reflected, so the raw
+//! channels are `(Fx, Fy, -Fz, -Mx, -My, Mz)` (a moment is an axial vector: a reflection flips
+//! the components it does not reverse). [`Jr3Scaling::counts_to_wrench`] undoes the scaling and the
 //! flip and gives the wrench in the right-handed sensor frame (N, N m; moments about the sensor
 //! origin). The wrench is the load the tool puts on the sensor, i.e. the contact force acting on
 //! the tool plus the tool's weight.
@@ -37,11 +38,12 @@ impl Default for Jr3Scaling {
 }
 
 impl Jr3Scaling {
-    /// The default sensor: 100, 100, 200 N and 5, 5, 5 N m full scale, left-handed raw frame.
+    /// The default sensor: 100, 100, 200 N and 5, 5, 5 N m full scale, left-handed raw frame
+    /// (signs `+, +, -, -, -, +`).
     pub const fn jr3_default() -> Self {
         Self {
             full_scale: [100.0, 100.0, 200.0, 5.0, 5.0, 5.0],
-            sign: [1.0, 1.0, -1.0, 1.0, 1.0, -1.0],
+            sign: [1.0, 1.0, -1.0, -1.0, -1.0, 1.0],
         }
     }
 

@@ -327,7 +327,9 @@ fn sensor_gravity_term_turns_with_the_orientation() {
 #[test]
 fn counts_are_quantized_saturate_and_use_a_left_handed_raw_frame() {
     let s = sim::Jr3Scaling::jr3_default();
-    let (c, sat) = s.wrench_to_counts(&[10.0, -250.0, 20.0, 0.0, 6.0, 1.0]);
+    let (c, sat) = s.wrench_to_counts(&[10.0, -250.0, 20.0, 1.0, 6.0, 1.0]);
+    // Left-handed raw frame: z reflected, so Fz, Mx, My flip and Mz does not.
+    assert!(c[3] < 0 && c[5] > 0);
     assert_eq!(c[0], (10.0f64 / 100.0 * 16384.0).round() as i16);
     assert!(sat[1] && c[1] == -16384);
     assert_eq!(
@@ -340,6 +342,7 @@ fn counts_are_quantized_saturate_and_use_a_left_handed_raw_frame() {
     assert!((w[0] - 10.0).abs() <= s.lsb(0) / 2.0);
     assert!((w[2] - 20.0).abs() <= s.lsb(2) / 2.0);
     assert!((w[5] - 1.0).abs() <= s.lsb(5) / 2.0);
+    assert!((w[3] - 1.0).abs() <= s.lsb(3) / 2.0);
     let (c, _) = s.wrench_to_counts(&[f64::NAN; 6]);
     assert_eq!(c, [0; 6]);
 }
