@@ -12,7 +12,7 @@ use kernel::harness::Harness;
 use nalgebra::Vector3;
 use sim::driver::FlightView;
 use sim::{JointCommand, Scenario, Sim};
-use wam::{ArmState, MotionSetpoint, Wrench};
+use wam::{ArmState, Correction, MotionSetpoint, Wrench};
 
 const TARE_S: f64 = 0.3;
 const START_S: f64 = 0.5;
@@ -132,6 +132,8 @@ struct Run {
     cut_m: f64,
     bad_events: Vec<&'static str>,
     max_ik_err: f64,
+    final_alpha_deg: f64,
+    max_abs_alpha_last_5s_deg: f64,
 }
 
 /// Runs `seconds` of closed loop; START_CUT at 0.5 s; the force error is measured from
@@ -144,8 +146,20 @@ fn run(
     profile: Option<(f64, f64, f64)>,
     motion: impl Fn(f64) -> MotionSetpoint,
 ) -> Run {
-    run_with(sc, seconds, settle_s, speed, profile, motion, &[])
+    run_with(
+        sc,
+        seconds,
+        settle_s,
+        speed,
+        profile,
+        motion,
+        &[],
+        &|_, _| None,
+    )
 }
+
+/// A correction source for [`run_with`]: (time, truth) -> the correction to feed, if any.
+type CorrFn<'a> = &'a dyn Fn(f64, &sim::Truth) -> Option<Correction>;
 
 /// [`run`] with some parameters changed from their defaults.
 fn run_with(
@@ -156,6 +170,7 @@ fn run_with(
     profile: Option<(f64, f64, f64)>,
     motion: impl Fn(f64) -> MotionSetpoint,
     params: &[(&str, f64)],
+    corr: CorrFn<'_>,
 ) -> Run {
     let mut sim = Sim::new(sc).unwrap();
     let mut ad = Adapter::new(&sim, sc.sensor.tip_m, 100.0);
@@ -175,12 +190,15 @@ fn run_with(
     let (mut se_t, mut se_m, mut n, mut max_abs) = (0.0, 0.0, 0u64, 0.0f64);
     let mut bad = Vec::new();
     let mut max_ik = 0.0f64;
+    let mut max_alpha_late = 0.0f64;
+    let mut tr_last_alpha = 0.0;
     let ticks = (seconds * 1000.0).round() as u64;
     for k in 1..=ticks {
         sim.step(&cmd).unwrap();
         let t = sim.time_s();
         let (arm, wrench) = ad.sample(&sim);
-        let dig = sim.truth().dig_in;
+        let tr = sim.truth();
+        let dig = tr.dig_in;
         let m = motion(t);
         h.set_time_s(t);
         h.invoke(|c, ctx| {
@@ -189,6 +207,9 @@ fn run_with(
             c.on_motion(ctx, 0, &m);
             c.on_dig_in(ctx, 0, &dig);
         });
+        if let Some(cr) = corr(t, &tr) {
+            h.invoke(|c, ctx| c.on_correction(ctx, 0, &cr));
+        }
         if k == (START_S * 1000.0) as u64 {
             if let Some((mean, amp, period)) = profile {
                 assert_eq!(
@@ -231,9 +252,13 @@ fn run_with(
             q: tgt.q,
             qd: tgt.qd,
         };
+        tr_last_alpha = tr.alpha_deg;
+        if t >= seconds - 5.0 {
+            max_alpha_late = max_alpha_late.max(tr.alpha_deg.abs());
+        }
         if t >= settle_s {
             let fd = h.tlm_f64("DesiredForce");
-            let e_t = sim.truth().normal_force_n - fd;
+            let e_t = tr.normal_force_n - fd;
             let e_m = wrench.f.z - fd;
             se_t += e_t * e_t;
             se_m += e_m * e_m;
@@ -251,6 +276,8 @@ fn run_with(
         cut_m: h.comp.cut_distance(),
         bad_events: bad,
         max_ik_err: max_ik,
+        final_alpha_deg: tr_last_alpha,
+        max_abs_alpha_last_5s_deg: max_alpha_late,
     }
 }
 
@@ -433,7 +460,16 @@ fn gain_survey() {
                     ("IntegralLimit", lim),
                     ("FfStiffness", ff),
                 ];
-                let c = run_with(&sc, sc.run.duration_s, 3.0, 0.0, None, operator_of(&sc), &p);
+                let c = run_with(
+                    &sc,
+                    sc.run.duration_s,
+                    3.0,
+                    0.0,
+                    None,
+                    operator_of(&sc),
+                    &p,
+                    &|_, _| None,
+                );
                 let s = run_with(
                     &sc,
                     sc.run.duration_s,
@@ -442,6 +478,7 @@ fn gain_survey() {
                     Some((5.0, 2.0, 4.0)),
                     operator_of(&sc),
                     &p,
+                    &|_, _| None,
                 );
                 println!(
                     "kp {kp} ki {ki} lim {lim} ff {ff}: constant rms {:.3} max {:.2} | sinusoid rms {:.3} max {:.2} | events {:?} {:?}",
@@ -468,4 +505,37 @@ fn pressing_through_a_thin_blanket_is_a_dig_in_and_the_cutter_retracts() {
         "the sim's report or the force/motion check: {r:?}"
     );
     assert_eq!(r.final_mode, Mode::Hold, "retracted, then held: {r:?}");
+}
+
+#[test]
+fn a_correction_about_y_c_turns_the_cutter_onto_the_plate() {
+    // An oracle correction from the sim's true misalignment, with Algorithm 2's shape (upper
+    // 3 deg, lower 0.1 deg) and 1 deg/s: checks the sign convention and the rotation about
+    // the tip end to end while the force is held.
+    let sc = scenario(10.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0");
+    let oracle = |t: f64, tr: &sim::Truth| {
+        let a = tr.alpha_deg;
+        let vmax = 1.0f64;
+        let v = if t < 3.0 || a.abs() < 0.1 {
+            0.0
+        } else if a.abs() > 3.0 {
+            vmax * a.signum()
+        } else {
+            vmax * a / (3.0 - 0.1)
+        };
+        Some(Correction {
+            omega: Vector3::new(0.0, v.to_radians(), 0.0),
+            alpha_e: a.to_radians(),
+            valid: t >= 3.0,
+        })
+    };
+    let r = run_with(&sc, 25.0, 3.0, 0.01, None, no_motion, &[], &oracle);
+    println!("10 deg with an oracle correction: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(
+        r.max_abs_alpha_last_5s_deg < 0.5 && r.final_alpha_deg.abs() < 0.3,
+        "{r:?}"
+    );
+    assert!(r.rms_measured < 0.15, "{r:?}");
 }
