@@ -161,7 +161,8 @@ fn run(
 /// A correction source for [`run_with`]: (time, truth) -> the correction to feed, if any.
 type CorrFn<'a> = &'a dyn Fn(f64, &sim::Truth) -> Option<Correction>;
 
-/// [`run`] with some parameters changed from their defaults.
+/// [`run`] with some parameters changed from their defaults and a correction source.
+#[allow(clippy::too_many_arguments)]
 fn run_with(
     sc: &Scenario,
     seconds: f64,
