@@ -204,9 +204,9 @@ impl Packet {
             Some(&v) => return Err(PacketError::BadVersion(v)),
             None => return Err(PacketError::Format),
         }
-        let (p, rest) =
-            postcard::take_from_bytes::<Packet>(data).map_err(|_| PacketError::Format)?;
-        if !rest.is_empty() {
+        let mut de = postcard::Deserializer::from_bytes(data);
+        let p = Packet::deserialize(&mut de).map_err(|_| PacketError::Format)?;
+        if !de.finalize().map_err(|_| PacketError::Format)?.is_empty() {
             return Err(PacketError::Format);
         }
         if p.header.kind != p.body.kind() {
