@@ -134,6 +134,8 @@ struct Run {
     max_ik_err: f64,
     final_alpha_deg: f64,
     max_abs_alpha_last_5s_deg: f64,
+    /// FNV-1a over the bits of every joint target sent.
+    target_hash: u64,
 }
 
 /// Runs `seconds` of closed loop; START_CUT at 0.5 s; the force error is measured from
@@ -193,6 +195,7 @@ fn run_with(
     let mut max_ik = 0.0f64;
     let mut max_alpha_late = 0.0f64;
     let mut tr_last_alpha = 0.0;
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
     let ticks = (seconds * 1000.0).round() as u64;
     for k in 1..=ticks {
         sim.step(&cmd).unwrap();
@@ -253,6 +256,9 @@ fn run_with(
             q: tgt.q,
             qd: tgt.qd,
         };
+        for x in tgt.q.iter().chain(tgt.qd.iter()) {
+            hash = (hash ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
+        }
         tr_last_alpha = tr.alpha_deg;
         if t >= seconds - 5.0 {
             max_alpha_late = max_alpha_late.max(tr.alpha_deg.abs());
@@ -279,6 +285,7 @@ fn run_with(
         max_ik_err: max_ik,
         final_alpha_deg: tr_last_alpha,
         max_abs_alpha_last_5s_deg: max_alpha_late,
+        target_hash: hash,
     }
 }
 
@@ -539,4 +546,15 @@ fn a_correction_about_y_c_turns_the_cutter_onto_the_plate() {
         "{r:?}"
     );
     assert!(r.rms_measured < 0.15, "{r:?}");
+}
+
+#[test]
+fn two_runs_give_bit_identical_targets() {
+    let sc = sweep_10();
+    let a = run(&sc, 6.0, 3.0, 0.0, Some((5.0, 2.0, 4.0)), operator_of(&sc));
+    let b = run(&sc, 6.0, 3.0, 0.0, Some((5.0, 2.0, 4.0)), operator_of(&sc));
+    assert_eq!(a.target_hash, b.target_hash);
+    assert_eq!(a.rms_measured.to_bits(), b.rms_measured.to_bits());
+    let c = run(&sc, 6.0, 3.0, 0.0, None, operator_of(&sc));
+    assert_ne!(a.target_hash, c.target_hash, "the hash sees a difference");
 }
