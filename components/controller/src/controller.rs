@@ -62,6 +62,8 @@ struct Params {
     stall_time: f64,
     jog_speed: f64,
     jog_max: f64,
+    max_pose_err: f64,
+    max_rot_err: f64,
 }
 
 impl Params {
@@ -103,6 +105,8 @@ impl Params {
             P::StallTime(v) => self.stall_time = v,
             P::JogSpeed(v) => self.jog_speed = v,
             P::JogMax(v) => self.jog_max = v,
+            P::MaxPoseError(v) => self.max_pose_err = v,
+            P::MaxOrientationError(v) => self.max_rot_err = v,
         }
     }
 
@@ -188,6 +192,7 @@ pub struct HybridController {
     wrench_seen_ok: bool,
     clamps: u32,
     last_clamp: Option<(usize, f64)>,
+    pose_limited: Option<(f64, f64)>,
     tlm: CycleTlm,
 }
 
@@ -249,6 +254,7 @@ impl HybridController {
             wrench_seen_ok: false,
             clamps: 0,
             last_clamp: None,
+            pose_limited: None,
             tlm: CycleTlm::default(),
         }
     }
@@ -601,8 +607,23 @@ impl HybridController {
             self.line_p0 = self.p_cmd;
         }
         let fr = self.model.fk_frames(&self.q_target);
-        let target = self.commanded_pose();
-        let e = pose_error(&target, &fr.tip);
+        let mut e = pose_error(&self.commanded_pose(), &fr.tip);
+        // No windup of the commanded pose when the joints cannot follow (limits, speed).
+        let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+        if ep > p.max_pose_err || er > p.max_rot_err {
+            self.pose_limited = Some((ep, er));
+            if ep > p.max_pose_err {
+                let dp = e.fixed_rows::<3>(0) * (p.max_pose_err / ep);
+                self.p_cmd = fr.tip.p + dp;
+            }
+            if er > p.max_rot_err {
+                let dr = e.fixed_rows::<3>(3) * (p.max_rot_err / er);
+                let r_fk = nalgebra::Rotation3::from_matrix(&fr.tip.r);
+                self.r_cmd = UnitQuaternion::from_scaled_axis(dr)
+                    * UnitQuaternion::from_rotation_matrix(&r_fk);
+            }
+            e = pose_error(&self.commanded_pose(), &fr.tip);
+        }
         self.tlm.ik_err = e.fixed_rows::<3>(0).norm();
         let tw = Vector6::new(vb.x, vb.y, vb.z, wb.x, wb.y, wb.z) + e * p.pose_gain;
         let j = WamModel::jacobian_from(&fr);
@@ -765,6 +786,9 @@ impl Component for HybridController {
                         mode: self.mode as u8,
                     });
                     self.set_mode(ctx, Mode::Fault, Cause::SolverFailure);
+                }
+                if let Some((error_m, error_rad)) = self.pose_limited.take() {
+                    ctx.event(ControllerEvent::PoseLimited { error_m, error_rad });
                 }
                 if let Some((i, value)) = self.last_clamp.take() {
                     ctx.event(ControllerEvent::TargetClamped {

@@ -153,6 +153,8 @@ kernel::events! {
         CorrectionSet = 0x10 { enabled: bool } ActivityLo "correction enabled: {}",
         /// The fixture's half-width changed.
         FixtureSet = 0x11 { half_width_m: f64 } ActivityLo "fixture half-width {} m",
+        /// The commanded pose ran too far ahead of what the joints reach and was pulled back.
+        PoseLimited = 0x12 { error_m: f64, error_rad: f64 } WarningLo "commanded pose {} m / {} rad ahead of the joints: limited" throttle 10,
     }
 }
 
@@ -285,5 +287,10 @@ kernel::params! {
         JogSpeed = 0x21: f64 = 0.005, range(0.0001, 0.05) in "m/s",
         /// Largest jog per axis.
         JogMax = 0x22: f64 = 0.02, range(0.0, 0.1) in "m",
+        /// Largest distance the commanded tip may run ahead of FK of the commanded joints
+        /// (the commanded pose is pulled back to it: no windup when the arm cannot follow).
+        MaxPoseError = 0x23: f64 = 0.005, range(0.0001, 0.1) in "m",
+        /// Largest angle the commanded orientation may run ahead of FK of the commanded joints.
+        MaxOrientationError = 0x24: f64 = 0.05, range(0.0001, 1.0) in "rad",
     }
 }

@@ -242,6 +242,7 @@ fn run_with(
             "WrenchInvalid",
             "SolverFailure",
             "TargetClamped",
+            "PoseLimited",
             "ApproachFailed",
         ] {
             if !h.events_named(name).is_empty() && !bad.contains(&name) {

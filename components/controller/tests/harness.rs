@@ -875,3 +875,27 @@ fn readme_lists_the_current_ports_commands_events_telemetry_and_parameters() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
     kernel::docs::check_readme::<HybridController>(&path).unwrap();
 }
+
+#[test]
+fn the_commanded_pose_does_not_run_away_when_the_joints_cannot_follow() {
+    let mut r = Rig::new();
+    assert_eq!(
+        r.h.set_param("MaxJointSpeed", Value::F64(0.01)),
+        CmdStatus::Ok
+    );
+    r.cutting(0.05);
+    r.run(2000);
+    // 50 mm/s asked, the joints limited to 0.01 rad/s: the commanded tip stays within 5 mm
+    // of FK of the targets instead of running 10 cm ahead.
+    r.h.assert_event("PoseLimited");
+    let m = WamModel::nominal();
+    let fk = m.fk(&r.last_target().q).p;
+    let cmd = r.h.comp.commanded_pose().p;
+    assert!((cmd - fk).norm() <= 0.005 + 5e-5, "{}", (cmd - fk).norm());
+    assert!(r.h.tlm_f64("IkError") <= 0.005 + 1e-9);
+    assert!(
+        r.tip_moved().x > 0.005,
+        "still moving, at what the joints allow"
+    );
+    assert_eq!(r.mode(), Mode::Cutting);
+}

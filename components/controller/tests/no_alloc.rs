@@ -47,7 +47,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 const NT: usize = 25;
-const NE: usize = 18;
+const NE: usize = 19;
 
 #[test]
 fn ten_seconds_of_cutting_allocate_nothing() {
