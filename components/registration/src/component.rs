@@ -124,7 +124,10 @@ impl RegistrationComponent {
     /// A component with Table I's parameters and the O(1) estimator (start-up: allocates
     /// the window once).
     pub fn new() -> Result<Self, ParamError> {
-        Self::with_params(Params { method: Method::Incremental, ..Params::default() })
+        Self::with_params(Params {
+            method: Method::Incremental,
+            ..Params::default()
+        })
     }
 
     /// A component with these estimator parameters.
@@ -166,7 +169,10 @@ impl RegistrationComponent {
         let alpha_deg = e.alpha_e_deg();
         if !self.started {
             self.started = true;
-            ctx.event(RegEvent::EstimationStarted { alpha_e_deg: alpha_deg, samples: e.window_len as u32 });
+            ctx.event(RegEvent::EstimationStarted {
+                alpha_e_deg: alpha_deg,
+                samples: e.window_len as u32,
+            });
         }
         match e.compensation {
             Compensation::Applied { k_n_per_m } if !self.compensating => {
@@ -190,14 +196,20 @@ impl RegistrationComponent {
         if correcting != self.correcting {
             self.correcting = correcting;
             if correcting {
-                ctx.event(RegEvent::CorrectionStarted { alpha_e_deg: alpha_deg });
+                ctx.event(RegEvent::CorrectionStarted {
+                    alpha_e_deg: alpha_deg,
+                });
             } else {
-                ctx.event(RegEvent::CorrectionEnded { alpha_e_deg: alpha_deg });
+                ctx.event(RegEvent::CorrectionEnded {
+                    alpha_e_deg: alpha_deg,
+                });
             }
         }
         let full = e.observability == Observability::Full;
         if full && !self.full {
-            ctx.event(RegEvent::NormalObservable { beta_deg: e.beta_rad.unwrap_or(0.0).to_degrees() });
+            ctx.event(RegEvent::NormalObservable {
+                beta_deg: e.beta_rad.unwrap_or(0.0).to_degrees(),
+            });
         }
         self.full = full;
         ctx.tlm(RegTlm::AlphaEDeg(alpha_deg));
@@ -227,7 +239,9 @@ impl RegistrationComponent {
             RegParam::VelMaxDegS(v) => q.vel_max_deg_s = v,
             RegParam::CorrThreshold(v) => q.corr_threshold = v,
             RegParam::Compensation(v) => q.compensation = v,
-            RegParam::Incremental(v) => q.method = if v { Method::Incremental } else { Method::Svd },
+            RegParam::Incremental(v) => {
+                q.method = if v { Method::Incremental } else { Method::Svd }
+            }
         }
         q
     }
@@ -267,14 +281,20 @@ impl Component for RegistrationComponent {
         }
         if let Some(e) = &self.last {
             let w = e.correction_rad_s();
-            corr = Correction { omega: Vector3::new(w[0], w[1], w[2]), alpha_e: e.alpha_e_rad, valid: true };
+            corr = Correction {
+                omega: Vector3::new(w[0], w[1], w[2]),
+                alpha_e: e.alpha_e_rad,
+                valid: true,
+            };
         }
         ctx.send(RegOut::Correction(0, corr));
         let c = self.est.counters();
         let rejected = c.rejected.total();
         if rejected != self.reported_rejects {
             self.reported_rejects = rejected;
-            ctx.event(RegEvent::SamplesRejected { total: rejected as u32 });
+            ctx.event(RegEvent::SamplesRejected {
+                total: rejected as u32,
+            });
         }
         ctx.tlm(RegTlm::WindowFill(self.est.window_fill()));
         ctx.tlm(RegTlm::Estimates(c.estimates as u32));
@@ -295,6 +315,8 @@ impl Component for RegistrationComponent {
 
     fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: RegParam) -> Result<(), CmdStatus> {
         let q = self.params_with(p);
-        self.est.set_params(q).map_err(|_| CmdStatus::ValidationError)
+        self.est
+            .set_params(q)
+            .map_err(|_| CmdStatus::ValidationError)
     }
 }

@@ -1,0 +1,149 @@
+//! The registration component through the mocked-port harness: pose and force in at
+//! 100 Hz, the correction out, Table I as validated parameters, events and telemetry.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use kernel::harness::Harness;
+use kernel::{CmdStatus, Value};
+use nalgebra::{Matrix3, Vector3};
+use registration::component::{RegCmd, RegOut, RegistrationComponent};
+use wam::{ArmState, Wrench};
+
+/// Cuts straight along a plate that is x_c turned by `alpha_deg` about y_c (cutter frame =
+/// base frame), at 0.5 mm per 10 ms cycle, pressing with `fz`.
+fn cut(h: &mut Harness<RegistrationComponent>, from: usize, n: usize, alpha_deg: f64, fz: f64) {
+    let a = alpha_deg.to_radians();
+    for i in from..from + n {
+        let s = i as f64 * 5e-4;
+        let arm = ArmState {
+            tip_r: Matrix3::identity(),
+            tip_p: Vector3::new(s * a.cos(), 0.0, -s * a.sin()),
+            valid: true,
+            enabled: true,
+            ..ArmState::default()
+        };
+        let w = Wrench {
+            f: Vector3::new(0.0, 0.0, fz),
+            m: Vector3::zeros(),
+            valid: true,
+        };
+        h.set_time_s(i as f64 * 0.01);
+        h.invoke(|c, ctx| c.on_arm_state(ctx, 0, &arm));
+        h.invoke(|c, ctx| c.on_wrench(ctx, 0, &w));
+        h.schedule();
+    }
+}
+
+fn harness() -> Harness<RegistrationComponent> {
+    let mut h = Harness::new(RegistrationComponent::new().unwrap());
+    h.load_defaults();
+    h.clear_history();
+    h
+}
+
+fn last_correction(h: &Harness<RegistrationComponent>) -> wam::Correction {
+    match h.sent().last() {
+        Some(RegOut::Correction(0, c)) => *c,
+        other => panic!("no correction sent: {other:?}"),
+    }
+}
+
+#[test]
+fn estimates_the_misalignment_and_commands_the_correction() {
+    let mut h = harness();
+    cut(&mut h, 0, 299, 5.0, 5.0);
+    assert!(
+        !last_correction(&h).valid,
+        "no estimate before N_min samples"
+    );
+    h.assert_no_event("EstimationStarted");
+    cut(&mut h, 299, 10, 5.0, 5.0);
+    h.assert_event("EstimationStarted");
+    assert!((h.tlm_f64("AlphaEDeg") - 5.0).abs() < 1e-6);
+    let c = last_correction(&h);
+    assert!(c.valid && (c.alpha_e.to_degrees() - 5.0).abs() < 1e-6);
+    // 5 deg is above alpha_upper (3 deg): full speed, positive about y_c (reduces alpha_e).
+    assert!((c.omega.y - 0.05f64.to_radians()).abs() < 1e-12);
+    assert_eq!(c.omega.x, 0.0, "a straight cut says nothing about x_c");
+    h.assert_event("CorrectionStarted");
+    assert_eq!(h.tlm("Observability"), Some(Value::U8(1)));
+    assert!((h.tlm_f64("WindowFill") - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_small_misalignment_needs_no_correction() {
+    let mut h = harness();
+    cut(&mut h, 0, 320, 0.2, 5.0);
+    let c = last_correction(&h);
+    assert!(c.valid && c.omega.y == 0.0);
+    h.assert_no_event("CorrectionStarted");
+}
+
+#[test]
+fn table_one_is_settable_and_validated() {
+    let mut h = harness();
+    assert_eq!(h.set_param("NMin", Value::U32(50)), CmdStatus::Ok);
+    assert_eq!(
+        h.set_param("NMin", Value::U32(5000)),
+        CmdStatus::ValidationError
+    );
+    assert_eq!(
+        h.set_param("LMin", Value::F64(-1.0)),
+        CmdStatus::ValidationError
+    );
+    assert_eq!(
+        h.set_param("LMin", Value::F64(f64::NAN)),
+        CmdStatus::ValidationError
+    );
+    // lower above upper is inconsistent: the estimator refuses it.
+    assert_eq!(
+        h.set_param("AlphaLowerDeg", Value::F64(10.0)),
+        CmdStatus::ValidationError
+    );
+    assert_eq!(
+        h.set_param("Compensation", Value::Bool(false)),
+        CmdStatus::Ok
+    );
+    assert!(!h.comp.estimator().params().compensation);
+    // With N_min = 50 the estimate comes sooner.
+    cut(&mut h, 0, 60, 4.0, 5.0);
+    h.assert_event("EstimationStarted");
+}
+
+#[test]
+fn bad_samples_are_rejected_counted_and_reported() {
+    let mut h = harness();
+    cut(&mut h, 0, 10, 5.0, 5.0);
+    cut(&mut h, 10, 3, 5.0, f64::NAN);
+    h.assert_event("SamplesRejected");
+    assert_eq!(h.tlm("Rejected"), Some(Value::U32(3)));
+    // An invalid arm state is not sampled at all.
+    let before = h.comp.estimator().counters().pushed;
+    let arm = ArmState {
+        valid: false,
+        ..ArmState::default()
+    };
+    h.invoke(|c, ctx| c.on_arm_state(ctx, 0, &arm));
+    h.schedule();
+    assert_eq!(h.comp.estimator().counters().pushed, before);
+    // And estimation goes on afterwards.
+    cut(&mut h, 13, 320, 5.0, 5.0);
+    assert!((h.tlm_f64("AlphaEDeg") - 5.0).abs() < 1e-6);
+}
+
+#[test]
+fn reset_empties_the_window() {
+    let mut h = harness();
+    cut(&mut h, 0, 320, 5.0, 5.0);
+    assert_eq!(h.command(RegCmd::Reset {}), Some(CmdStatus::Ok));
+    h.assert_event("WasReset");
+    h.clear_history();
+    cut(&mut h, 320, 5, 5.0, 5.0);
+    assert!(!last_correction(&h).valid);
+}
+
+#[test]
+fn readme_lists_the_current_commands_events_telemetry_and_parameters() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
+    kernel::docs::check_readme::<RegistrationComponent>(&path).unwrap();
+}
