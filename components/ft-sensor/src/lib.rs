@@ -80,13 +80,13 @@ kernel::events! {
         /// A channel (0 Fx .. 5 Mz) saturated: the wrench is invalid.
         Saturated = 0x04 { channel: u8 } WarningHi "F/T channel {} saturated" throttle 20,
         /// The sensor's counter stopped advancing for this many cycles: the wrench is invalid.
-        Stale = 0x05 { cycles: u32 } WarningHi "F/T data stale for {} cycles",
+        Stale = 0x05 { cycles: u32 } WarningHi "F/T data stale for {} cycles" throttle 20,
         /// A count was NaN, infinite or beyond +-16384 (channel, value): the wrench is invalid.
         BadData = 0x06 { channel: u8, value: f64 } WarningHi "F/T channel {} bad count {}" throttle 20,
         /// The arm state is invalid, non-finite or missing: the weight cannot be compensated.
-        ArmInvalid = 0x07 {} WarningHi "arm state invalid: wrench invalid",
+        ArmInvalid = 0x07 {} WarningHi "arm state invalid: wrench invalid" throttle 20,
         /// Every fault cleared: the wrench is valid again.
-        Recovered = 0x08 {} ActivityHi "F/T data good again",
+        Recovered = 0x08 {} ActivityHi "F/T data good again" throttle 20,
     }
 }
 

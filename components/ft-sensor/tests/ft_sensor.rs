@@ -457,6 +457,12 @@ fn the_component_keeps_cycling_through_every_kind_of_fault() {
         }
     }
     assert!(faults >= 50, "{faults}");
+    // Flapping data cannot flood the event log: every fault and recovery event is throttled.
+    for name in ["BadData", "Saturated", "Recovered"] {
+        let n = r.h.events_named(name).len();
+        assert!((10..=20).contains(&n), "{name}: {n}");
+    }
+    assert!(r.h.bus.drops.throttled > 0);
     let w = r.cycle(Vector3::new(0.0, 0.0, 4.0), Vector3::zeros());
     assert!(w.valid);
     assert_wrench(&w, Vector3::new(0.0, 0.0, 4.0), Vector3::zeros());
