@@ -204,6 +204,15 @@ fn arm_finite(a: &ArmState) -> bool {
         && all_finite(a.jacobian.as_slice())
 }
 
+/// The unit quaternion of a rotation matrix (FK output: orthonormal to rounding) in closed form;
+/// nalgebra's `Rotation3::from_matrix` iterates without a bound, so it is not used here.
+fn quat_of(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
+    let mut q = UnitQuaternion::from_rotation_matrix(&rot);
+    q.renormalize();
+    q
+}
+
 fn wrench_ok(w: &Wrench) -> bool {
     w.valid && all_finite(w.f.as_slice()) && all_finite(w.m.as_slice())
 }
@@ -341,8 +350,7 @@ impl HybridController {
 
     fn pose_from_measured(&mut self) {
         self.p_cmd = self.arm.tip_p;
-        let rot = nalgebra::Rotation3::from_matrix(&self.arm.tip_r);
-        self.r_cmd = UnitQuaternion::from_rotation_matrix(&rot);
+        self.r_cmd = quat_of(&self.arm.tip_r);
     }
 
     fn set_mode(&mut self, ctx: &mut Ctx<'_, Self>, to: Mode, cause: Cause) {
@@ -618,9 +626,7 @@ impl HybridController {
             }
             if er > p.max_rot_err {
                 let dr = e.fixed_rows::<3>(3) * (p.max_rot_err / er);
-                let r_fk = nalgebra::Rotation3::from_matrix(&fr.tip.r);
-                self.r_cmd = UnitQuaternion::from_scaled_axis(dr)
-                    * UnitQuaternion::from_rotation_matrix(&r_fk);
+                self.r_cmd = UnitQuaternion::from_scaled_axis(dr) * quat_of(&fr.tip.r);
             }
             e = pose_error(&self.commanded_pose(), &fr.tip);
         }
