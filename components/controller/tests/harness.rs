@@ -899,3 +899,84 @@ fn the_commanded_pose_does_not_run_away_when_the_joints_cannot_follow() {
     );
     assert_eq!(r.mode(), Mode::Cutting);
 }
+
+#[test]
+fn holding_is_guarded_too_and_idle_is_not_a_task() {
+    let mut r = Rig::new();
+    // IDLE: no task, a dig-in report or a high force changes nothing (the arm is not driven).
+    r.dig_in = true;
+    r.wrench = wrench(0.0, 30.0);
+    r.run(10);
+    assert_eq!(r.mode(), Mode::Idle);
+    r.h.assert_no_event("DigIn");
+    r.h.assert_no_event("ForceLimit");
+    // HOLD: a force over the limit retracts.
+    r.dig_in = false;
+    r.wrench = wrench(0.0, 0.0);
+    assert_eq!(
+        r.h.command(ControllerCmd::Jog {
+            dx_m: 0.0,
+            dy_m: 0.0,
+            dz_m: 0.0
+        }),
+        None
+    );
+    r.run(5);
+    assert_eq!(r.mode(), Mode::Hold);
+    r.wrench = wrench(0.0, 30.0);
+    r.tick();
+    assert_eq!(r.mode(), Mode::Retract);
+    r.h.assert_event("ForceLimit");
+    // And a dig-in report in HOLD too.
+    let mut r = Rig::new();
+    r.run(2);
+    assert_eq!(
+        r.h.command(ControllerCmd::Jog {
+            dx_m: 0.0,
+            dy_m: 0.0,
+            dz_m: 0.0
+        }),
+        None
+    );
+    r.run(2);
+    r.dig_in = true;
+    r.tick();
+    assert_eq!(r.mode(), Mode::Retract);
+    assert_eq!(r.h.assert_event("DigIn").args[0].as_f64(), 0.0);
+}
+
+#[test]
+fn retract_command_moves_off_along_plus_z_c_by_its_distance() {
+    let mut r = Rig::new();
+    r.run(2);
+    assert_eq!(
+        r.h.command(ControllerCmd::Retract { distance_m: 0.004 }),
+        Some(CmdStatus::Ok)
+    );
+    assert_eq!(r.mode(), Mode::Retract);
+    r.run(399);
+    assert_eq!(r.mode(), Mode::Retract);
+    r.run(2);
+    assert_eq!(r.mode(), Mode::Hold);
+    r.run(300);
+    let d = r.tip_moved();
+    assert!((d - Vector3::new(0.0, 0.0, 0.004)).norm() < 2e-5, "{d:?}");
+    assert_eq!(r.h.assert_event("RetractDone").args[0].as_f64(), 0.004);
+}
+
+#[test]
+fn correction_switch_is_reported_in_events_and_telemetry() {
+    let mut r = Rig::new();
+    r.run(2);
+    assert!(r.h.tlm("CorrectionEnabled").unwrap().as_f64() == 1.0);
+    assert_eq!(
+        r.h.command(ControllerCmd::SetCorrection { enabled: false }),
+        Some(CmdStatus::Ok)
+    );
+    r.tick();
+    assert!(r.h.tlm("CorrectionEnabled").unwrap().as_f64() == 0.0);
+    assert_eq!(
+        r.h.assert_event("CorrectionSet").args[0],
+        Value::Bool(false)
+    );
+}
