@@ -980,3 +980,45 @@ fn correction_switch_is_reported_in_events_and_telemetry() {
         Value::Bool(false)
     );
 }
+
+#[test]
+fn the_redundant_degree_of_freedom_returns_to_the_comfortable_posture() {
+    let m = WamModel::nominal();
+    let mut r = Rig::new();
+    r.run(2); // comfort = Q0, the first valid posture
+    // Move along the self-motion manifold (same tip pose, another elbow angle).
+    let mut q1 = Q0;
+    for _ in 0..30 {
+        let j = m.jacobian(&q1);
+        let pinv = j.pseudo_inverse(1e-12).unwrap();
+        let proj = nalgebra::SMatrix::<f64, 7, 7>::identity() - pinv * j;
+        let n = proj * nalgebra::SVector::<f64, 7>::from_element(1.0);
+        let n = n / n.norm();
+        for i in 0..7 {
+            q1[i] += 0.01 * n[i];
+        }
+    }
+    let away: f64 = (0..7).map(|i| (q1[i] - Q0[i]).powi(2)).sum::<f64>().sqrt();
+    assert!(away > 0.25, "{away}");
+    r.arm = arm_at(&q1);
+    r.run(2); // IDLE follows the measured joints
+    assert_eq!(r.last_target().q, q1);
+    assert_eq!(
+        r.h.command(ControllerCmd::Jog {
+            dx_m: 0.0,
+            dy_m: 0.0,
+            dz_m: 0.0
+        }),
+        None
+    );
+    r.run(6000);
+    let t = r.last_target().q;
+    let back: f64 = (0..7).map(|i| (t[i] - Q0[i]).powi(2)).sum::<f64>().sqrt();
+    assert!(back < 0.1 * away, "returned from {away} to {back} rad");
+    let tip = m.fk(&t);
+    assert!(
+        (tip.p - r.arm.tip_p).norm() < 1e-4,
+        "tip held: {:?}",
+        tip.p - r.arm.tip_p
+    );
+}
