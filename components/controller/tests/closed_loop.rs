@@ -176,10 +176,15 @@ fn run_with(
     corr: CorrFn<'_>,
 ) -> Run {
     let mut sim = Sim::new(sc).unwrap();
-    let mut ad = Adapter::new(&sim, sc.sensor.tip_m, 100.0);
+    // "adapter.cutoff_hz" sets the test adapter's low-pass; every other name is a parameter.
+    let cutoff = params
+        .iter()
+        .find(|(n, _)| *n == "adapter.cutoff_hz")
+        .map_or(100.0, |p| p.1);
+    let mut ad = Adapter::new(&sim, sc.sensor.tip_m, cutoff);
     let mut h = Harness::new(HybridController::new(*sim.nominal_model()));
     h.load_defaults();
-    for (name, v) in params {
+    for (name, v) in params.iter().filter(|(n, _)| !n.starts_with("adapter.")) {
         assert_eq!(
             h.set_param(name, kernel::Value::F64(*v)),
             CmdStatus::Ok,
@@ -558,4 +563,29 @@ fn two_runs_give_bit_identical_targets() {
     assert_eq!(a.rms_measured.to_bits(), b.rms_measured.to_bits());
     let c = run(&sc, 6.0, 3.0, 0.0, None, operator_of(&sc));
     assert_ne!(a.target_hash, c.target_hash, "the hash sees a difference");
+}
+
+/// Not a check: the force error of the sweep_10 cut against the F/T low-pass cutoff
+/// (`cargo test -p controller --test closed_loop cutoff_survey -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn cutoff_survey() {
+    let sc = sweep_10();
+    for hz in [500.0, 125.0, 100.0, 31.25, 15.0, 7.8] {
+        let p = [("adapter.cutoff_hz", hz)];
+        let c = run_with(
+            &sc,
+            sc.run.duration_s,
+            3.0,
+            0.0,
+            None,
+            operator_of(&sc),
+            &p,
+            &|_, _| None,
+        );
+        println!(
+            "cutoff {hz} Hz: constant rms {:.3} max {:.2} events {:?}",
+            c.rms_measured, c.max_abs_err, c.bad_events
+        );
+    }
 }
