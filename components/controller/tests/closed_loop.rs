@@ -589,3 +589,30 @@ fn cutoff_survey() {
         );
     }
 }
+
+#[test]
+fn turning_a_corner_keeps_the_contact_and_the_force() {
+    let sc = scenario(0.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0");
+    // 10 mm/s along x_c, a 90 deg turn in place at 30 deg/s, 10 mm/s along the new x_c.
+    let motion = |t: f64| {
+        let (vx, yaw) = if t < 5.0 {
+            (0.01, 0.0)
+        } else if t < 8.0 {
+            (0.0, 30f64.to_radians())
+        } else {
+            (0.01, 0.0)
+        };
+        MotionSetpoint {
+            vx,
+            vy: 0.0,
+            yaw_rate: yaw,
+            active: t > 2.0,
+        }
+    };
+    let r = run(&sc, 11.0, 3.0, 0.0, None, motion);
+    println!("corner: {r:?}");
+    assert!(r.bad_events.is_empty(), "{:?}", r.bad_events);
+    assert_eq!(r.final_mode, Mode::Cutting);
+    assert!(r.rms_measured < 0.2, "{r:?}");
+    assert!(r.cut_m > 0.05, "{r:?}");
+}
