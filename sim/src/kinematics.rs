@@ -157,6 +157,8 @@ const fn lim(min: f64, max: f64) -> JointLimit {
 }
 
 /// libbarrett's home position `(0, -1.9, 0, 3.14, 0, 0, 0)` (rad; 3.14 as libbarrett writes it).
+/// Joint 4 at 3.14 lies just past the table's 3.1 limit: clamp it before commanding it (the
+/// simulator refuses set-points outside the limits).
 #[allow(clippy::approx_constant)]
 pub const HOME: JointVector = [0.0, -1.9, 0.0, 3.14, 0.0, 0.0, 0.0];
 
