@@ -69,6 +69,17 @@ fn cycle(c: &mut Criterion) {
     });
 }
 
+fn fk_alone(c: &mut Criterion) {
+    let m = WamModel::nominal();
+    let q = [0.3, 0.7, -0.2, 1.5, 0.1, 0.4, -0.6];
+    c.bench_function("nominal FK frames + Jacobian alone", |b| {
+        b.iter(|| {
+            let fr = m.fk_frames(black_box(&q));
+            black_box(WamModel::jacobian_from(&fr))
+        });
+    });
+}
+
 fn config() -> Criterion {
     Criterion::default()
         .measurement_time(Duration::from_secs(3))
@@ -78,6 +89,6 @@ fn config() -> Criterion {
 criterion_group! {
     name = benches;
     config = config();
-    targets = cycle
+    targets = cycle, fk_alone
 }
 criterion_main!(benches);
