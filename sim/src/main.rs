@@ -126,6 +126,7 @@ fn main() -> ExitCode {
                 "alpha_start_deg": s.alpha_start_deg,
                 "alpha_end_deg": s.alpha_end_deg,
                 "path_m": s.path_m,
+                "max_speed_mps": s.max_speed_mps,
                 "driver_limit_clamps": s.driver.limit_clamps,
                 "driver_solver_failures": s.driver.solver_failures,
             });

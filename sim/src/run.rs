@@ -89,6 +89,8 @@ pub struct RunSummary {
     pub alpha_end_deg: f64,
     /// Path length of the true tip after the start (m).
     pub path_m: f64,
+    /// Largest speed of the true tip after the start, averaged over 10 ms (m/s).
+    pub max_speed_mps: f64,
     /// Driver counters.
     pub driver: DriverStats,
 }
@@ -119,6 +121,7 @@ pub fn run_scenario(
     let (mut sum_f, mut sum_f2) = (0.0, 0.0);
     let mut tr = sim.truth();
     let mut last_p = tr.tip.p;
+    let mut p10 = last_p;
     let limits = sim.nominal_model().limits;
     for _ in 0..n_steps {
         let t = sim.time_s();
@@ -149,6 +152,9 @@ pub fn run_scenario(
             }
             s.active_ticks += 1;
             s.path_m += (tr.tip.p - last_p).norm();
+            if s.active_ticks % 10 == 0 {
+                s.max_speed_mps = s.max_speed_mps.max((tr.tip.p - p10).norm() / 0.01);
+            }
             if tr.in_contact {
                 s.contact_ticks += 1;
                 sum_f += tr.normal_force_n;
@@ -158,6 +164,9 @@ pub fn run_scenario(
             }
         }
         last_p = tr.tip.p;
+        if s.active_ticks % 10 == 0 {
+            p10 = tr.tip.p;
+        }
         if let (Some(w), true) = (csv.as_mut(), drv.last_measurement().is_some()) {
             if sim.steps() % every == 0 {
                 // The flight-side view of the readings at this row's time (same as the truth).

@@ -155,7 +155,7 @@ fn the_paper_scenarios_are_shipped() {
 }
 
 /// Every shipped scenario runs with the reference driver without joint limits, dig-ins, loss of
-/// contact or saturation, and the operator's speed reaches 4.2 cm/s somewhere in the sweep.
+/// contact or saturation, and the tip's speed comes near 4.2 cm/s in every sweep scenario.
 #[test]
 fn every_shipped_scenario_runs_cleanly_with_the_reference_driver() {
     for p in shipped() {
@@ -184,6 +184,18 @@ fn every_shipped_scenario_runs_cleanly_with_the_reference_driver() {
             s.mean_fz_n
         );
         assert!(s.path_m > 0.12, "{name}: path {}", s.path_m);
+        assert!(
+            s.max_speed_mps < 0.045,
+            "{name}: too fast {}",
+            s.max_speed_mps
+        );
+        if name.starts_with("sweep") {
+            assert!(
+                s.max_speed_mps > 0.036,
+                "{name}: never near 4.2 cm/s: {}",
+                s.max_speed_mps
+            );
+        }
         if name.starts_with("sweep") || name.starts_with("sinusoid") {
             // A straight cut: the true misalignment stays where the scenario put it.
             let a = sc.plate.misalignment_y_deg;
