@@ -184,8 +184,10 @@ fn every_shipped_scenario_runs_cleanly_with_the_reference_driver() {
             s.mean_fz_n
         );
         assert!(s.path_m > 0.12, "{name}: path {}", s.path_m);
+        // The operator's limit is 4.2 cm/s along the cutter frame; the tip may exceed it a
+        // little along a sloping plate (1 / cos alpha) and by the servo's overshoot.
         assert!(
-            s.max_speed_mps < 0.045,
+            s.max_speed_mps < 0.05,
             "{name}: too fast {}",
             s.max_speed_mps
         );
