@@ -470,9 +470,11 @@ impl ArmDriver {
         let mut qd = [0.0; N_JOINTS];
         for i in 0..N_JOINTS {
             let want = goal[i] - self.q_cmd[i];
+            let reached = want.abs() <= step;
             let d = limit(want, -step, step);
-            self.q_cmd[i] += d;
-            qd[i] = if ff && d == want && !self.clamped[i] {
+            // Within one step the command lands exactly on the goal (no rounding residue).
+            self.q_cmd[i] = if reached { goal[i] } else { self.q_cmd[i] + d };
+            qd[i] = if ff && reached && !self.clamped[i] {
                 limit(self.target.qd[i], -self.max_speed, self.max_speed)
             } else {
                 d / CYCLE_S

@@ -721,3 +721,58 @@ fn the_driver_keeps_cycling_through_faults_with_three_states_and_one_command_eac
         assert!(last_command(&r.h).unwrap().q.iter().all(|x| x.is_finite()));
     }
 }
+
+#[test]
+fn home_completes_from_any_start_pose() {
+    let m = WamModel::nominal();
+    let mut s = 9u64;
+    for _ in 0..20 {
+        let mut q = [0.0; N_JOINTS];
+        for (i, x) in q.iter_mut().enumerate() {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            let (lo, hi) = (m.limits[i].min + 0.05, m.limits[i].max - 0.05);
+            *x = lo + (hi - lo) * u;
+        }
+        let mut r = Rig::new();
+        r.q = q;
+        r.cycle();
+        r.h.command(ArmDriverCmd::Enable {});
+        r.h.clear_history();
+        assert_eq!(r.h.command(ArmDriverCmd::Home { speed_rad_s: 1.0 }), None);
+        let home = r.h.comp.home_pose();
+        let expect = (max_abs_diff(&home, &q) / CYCLE_S).ceil() as usize;
+        let mut n = 0;
+        while r.h.responses().is_empty() {
+            r.h.clear_history();
+            r.cycle();
+            n += 1;
+            assert!(
+                n <= expect + 2,
+                "homing from {q:?} did not end in {n} cycles"
+            );
+        }
+        assert_eq!(status_of_last_response(&r.h), CmdStatus::Ok);
+        assert_eq!(r.q, home);
+    }
+}
+
+#[test]
+fn a_moving_target_within_the_speed_limit_is_followed_exactly() {
+    let mut r = Rig::enabled();
+    let mut t = Q0;
+    for k in 0..200 {
+        // 0.5 rad/s on joint 1, -0.3 rad/s on joint 6.
+        t[0] = Q0[0] + 0.5e-3 * f64::from(k + 1);
+        t[5] = Q0[5] - 0.3e-3 * f64::from(k + 1);
+        let mut qd = [0.0; N_JOINTS];
+        qd[0] = 0.5;
+        qd[5] = -0.3;
+        r.target(t, qd);
+        let c = r.cycle().unwrap();
+        assert_eq!(c.q, t, "cycle {k}");
+        assert_eq!(c.qd, qd);
+    }
+}
