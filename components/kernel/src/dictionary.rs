@@ -7,15 +7,18 @@ use crate::topology::InstanceDef;
 use crate::value::Value;
 use serde_json::{Value as Json, json};
 
-/// `SetGain` -> `SET_GAIN`.
+/// `SetGain` -> `SET_GAIN`, `AlphaEDeg` -> `ALPHA_E_DEG`, `MaxTimeUs0` -> `MAX_TIME_US0`.
 pub fn screaming(name: &str) -> String {
+    let chars: Vec<char> = name.chars().collect();
     let mut out = String::with_capacity(name.len() + 4);
-    let mut prev_lower = false;
-    for ch in name.chars() {
-        if ch.is_uppercase() && prev_lower {
-            out.push('_');
+    for (i, &ch) in chars.iter().enumerate() {
+        if i > 0 && ch.is_uppercase() {
+            let prev = chars[i - 1];
+            let next_lower = chars.get(i + 1).is_some_and(|c| c.is_lowercase());
+            if prev.is_lowercase() || prev.is_ascii_digit() || (prev.is_uppercase() && next_lower) {
+                out.push('_');
+            }
         }
-        prev_lower = ch.is_lowercase() || ch.is_ascii_digit();
         out.extend(ch.to_uppercase());
     }
     out
@@ -160,6 +163,9 @@ mod tests {
         assert_eq!(screaming("SetGain"), "SET_GAIN");
         assert_eq!(screaming("MaxTimeUs0"), "MAX_TIME_US0");
         assert_eq!(screaming("Noop"), "NOOP");
+        assert_eq!(screaming("AlphaEDeg"), "ALPHA_E_DEG");
+        assert_eq!(screaming("FNom"), "F_NOM");
+        assert_eq!(screaming("IkError"), "IK_ERROR");
     }
 
     #[test]

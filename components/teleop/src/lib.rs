@@ -27,6 +27,8 @@ pub struct Segment {
     pub vy: f64,
     /// Turn rate about `z_c` (rad/s).
     pub yaw_rate: f64,
+    /// The operator's last segment: when it ends the stream ends normally (no timeout).
+    pub last: bool,
 }
 
 impl Segment {
@@ -40,7 +42,8 @@ kernel::commands! {
     /// Commands of the teleop player.
     pub enum TeleopCmd {
         /// Queues a motion segment (times in flight seconds, speeds in the cutter frame).
-        QueueSegment = 0x00 { t_start_s: f64, duration_s: f64, vx_m_s: f64, vy_m_s: f64, yaw_rate_deg_s: f64 },
+        /// `last` marks the operator's final segment: the stream then ends normally.
+        QueueSegment = 0x00 { t_start_s: f64, duration_s: f64, vx_m_s: f64, vy_m_s: f64, yaw_rate_deg_s: f64, last: bool },
         /// Drops every queued segment and holds.
         Clear = 0x01 {},
     }
@@ -61,6 +64,8 @@ kernel::events! {
         BufferFull = 0x04 { dropped: u32 } WarningHi "segment buffer full ({} dropped)" throttle 20,
         /// The buffer was cleared by command.
         Cleared = 0x05 { dropped: u32 } ActivityHi "cleared {} segments",
+        /// The operator's last segment was played: the stream ended normally.
+        StreamEnded = 0x06 { t_s: f64 } ActivityHi "motion stream ended at {} s",
     }
 }
 
@@ -99,6 +104,8 @@ kernel::params! {
 pub enum TeleopOut {
     /// The motion to follow now, every cycle.
     Motion(PortNum, MotionSetpoint),
+    /// The answer to a health ping (its key), on the ping's port.
+    Pong(PortNum, u32),
 }
 
 /// The teleop player.
@@ -106,6 +113,8 @@ pub enum TeleopOut {
 pub struct TeleopPlayer {
     /// Async input: segments from the ground link.
     pub seg_in: AsyncPort<Segment, 16>,
+    /// Async input: health pings (answered when the queue is dispatched: proof of life).
+    pub ping_in: AsyncPort<u32, 2>,
     buffer: heapless::Vec<Segment, BUFFER>,
     playing: bool,
     last_motion_us: u64,
@@ -126,6 +135,7 @@ impl TeleopPlayer {
     pub fn new() -> Self {
         Self {
             seg_in: AsyncPort::new(),
+            ping_in: AsyncPort::new(),
             buffer: heapless::Vec::new(),
             playing: false,
             last_motion_us: 0,
@@ -194,13 +204,22 @@ impl Component for TeleopPlayer {
         while let Some((_, s)) = self.seg_in.pop() {
             let _ = self.accept(ctx, s);
         }
+        while let Some((port, key)) = self.ping_in.pop() {
+            ctx.send(TeleopOut::Pong(port, key));
+        }
     }
 
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
         let now = ctx.now().as_micros();
         // Segments that are over leave the buffer.
         while self.buffer.first().is_some_and(|s| s.end_us() <= now) {
-            self.buffer.remove(0);
+            let done = self.buffer.remove(0);
+            if done.last && self.playing {
+                self.playing = false;
+                ctx.event(TeleopEvent::StreamEnded {
+                    t_s: secs(ctx.now()),
+                });
+            }
         }
         let current = self.buffer.first().copied().filter(|s| s.t_start_us <= now);
         let mut sp = MotionSetpoint::default();
@@ -251,6 +270,7 @@ impl Component for TeleopPlayer {
                 vx_m_s,
                 vy_m_s,
                 yaw_rate_deg_s,
+                last,
             } => {
                 let times_ok = t_start_s.is_finite()
                     && duration_s.is_finite()
@@ -266,6 +286,7 @@ impl Component for TeleopPlayer {
                     vx: vx_m_s,
                     vy: vy_m_s,
                     yaw_rate: yaw_rate_deg_s.to_radians(),
+                    last,
                 };
                 CmdReply::Done(self.accept(ctx, s))
             }

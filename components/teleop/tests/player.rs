@@ -22,7 +22,12 @@ fn run_until(h: &mut Harness<TeleopPlayer>, t_s: f64) -> wam::MotionSetpoint {
         h.dispatch();
         h.schedule();
     }
-    match h.take_sent().last() {
+    let sent = h.take_sent();
+    match sent
+        .iter()
+        .rev()
+        .find(|o| matches!(o, TeleopOut::Motion(..)))
+    {
         Some(TeleopOut::Motion(0, sp)) => *sp,
         other => panic!("no motion sent: {other:?}"),
     }
@@ -35,6 +40,7 @@ fn seg(t0: f64, d: f64, vx: f64) -> TeleopCmd {
         vx_m_s: vx,
         vy_m_s: 0.0,
         yaw_rate_deg_s: 0.0,
+        last: false,
     }
 }
 
@@ -138,6 +144,7 @@ fn segments_also_arrive_on_the_async_port() {
             vx: 0.015,
             vy: 0.0,
             yaw_rate: 0.0,
+            last: false,
         },
     ));
     assert_eq!(run_until(&mut h, 0.3).vx, 0.015);
@@ -164,4 +171,30 @@ fn clear_drops_the_buffer_and_timeout_is_a_validated_parameter() {
 fn readme_lists_the_current_commands_events_telemetry_and_parameters() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
     kernel::docs::check_readme::<TeleopPlayer>(&path).unwrap();
+}
+
+#[test]
+fn answers_health_pings_when_its_queue_is_dispatched() {
+    let mut h = player();
+    h.comp.ping_in.push((0, 42));
+    h.dispatch();
+    assert_eq!(h.sent(), vec![&TeleopOut::Pong(0, 42)]);
+}
+
+#[test]
+fn the_last_segment_ends_the_stream_normally_without_a_timeout() {
+    let mut h = player();
+    h.command(TeleopCmd::QueueSegment {
+        t_start_s: 0.1,
+        duration_s: 0.5,
+        vx_m_s: 0.01,
+        vy_m_s: 0.0,
+        yaw_rate_deg_s: 0.0,
+        last: true,
+    });
+    assert!(run_until(&mut h, 0.3).active);
+    let sp = run_until(&mut h, 3.0);
+    assert!(!sp.active && sp.vx == 0.0);
+    h.assert_event("StreamEnded");
+    h.assert_no_event("StreamTimeout");
 }

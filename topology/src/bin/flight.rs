@@ -1,0 +1,128 @@
+//! The flight software of the robot, closed loop on the simulator.
+//!
+//! ```text
+//! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
+//!        [--realtime] [--no-correction] [--vel-max-deg-s V] [--human]
+//! flight dictionary
+//! ```
+//!
+//! The last line printed is a JSON summary of the run.
+
+use topology::flight::Flight;
+use topology::run::{Options, run};
+
+fn usage() -> ! {
+    eprintln!(
+        "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
+         [--realtime] [--no-correction] [--vel-max-deg-s V] [--human]\n       flight dictionary"
+    );
+    std::process::exit(2)
+}
+
+fn value<T: std::str::FromStr>(args: &[String], i: usize, name: &str) -> T {
+    match args.get(i + 1).map(|s| s.parse::<T>()) {
+        Some(Ok(v)) => v,
+        _ => {
+            eprintln!("flight: {name} needs a valid value");
+            usage()
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("dictionary") {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&Flight::dictionary()).unwrap_or_default()
+        );
+        return;
+    }
+    let mut scenario = None;
+    let mut opts = Options::new("");
+    let mut human = false;
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--sim" => {
+                scenario = Some(value::<String>(&args, i, "--sim"));
+                i += 1;
+            }
+            "--seconds" => {
+                opts.seconds = Some(value(&args, i, "--seconds"));
+                i += 1;
+            }
+            "--telemetry-csv" => {
+                opts.telemetry_csv = Some(value::<String>(&args, i, "--telemetry-csv").into());
+                i += 1;
+            }
+            "--csv-rate-hz" => {
+                opts.csv_rate_hz = value(&args, i, "--csv-rate-hz");
+                i += 1;
+            }
+            "--vel-max-deg-s" => {
+                opts.vel_max_deg_s = Some(value(&args, i, "--vel-max-deg-s"));
+                i += 1;
+            }
+            "--realtime" => opts.realtime = true,
+            "--no-correction" => opts.correction = false,
+            "--human" => human = true,
+            "-h" | "--help" => usage(),
+            other => {
+                eprintln!("flight: unknown argument {other}");
+                usage()
+            }
+        }
+        i += 1;
+    }
+    let Some(scenario) = scenario else { usage() };
+    opts.scenario = scenario.into();
+    match run(opts) {
+        Ok(summary) => {
+            if human {
+                print_human(&summary);
+            }
+            println!("{summary}");
+        }
+        Err(e) => {
+            eprintln!("flight: {e}");
+            std::process::exit(1);
+        }
+    }
+}
+
+fn print_human(s: &serde_json::Value) {
+    let f = |k: &str| s[k].as_f64().map_or("-".to_string(), |v| format!("{v:.3}"));
+    println!(
+        "flight software, closed loop on the simulator: scenario {}",
+        s["scenario"]
+    );
+    println!(
+        "  simulated {} s in {} s of wall time ({}x real time)",
+        f("sim_seconds"),
+        f("wall_seconds"),
+        f("real_time_factor")
+    );
+    println!("  correction: {}", s["correction"]);
+    println!(
+        "  misalignment about y_c: estimated {} deg, true {} deg at the end",
+        f("final_alpha_e_deg"),
+        f("final_true_misalignment_deg")
+    );
+    println!(
+        "  largest true misalignment over the last 10 s: {} deg",
+        f("max_abs_true_misalignment_last_10s_deg")
+    );
+    println!(
+        "  normal force RMS error while cutting: {} N (measured), {} N (true)",
+        f("force_rms_error_n"),
+        f("true_force_rms_error_n")
+    );
+    println!(
+        "  cut {} m; {} estimates",
+        f("cut_distance_m"),
+        s["estimates"]
+    );
+    println!("  faults: {}", s["faults"]);
+    println!("  events: {}", s["events"]);
+}

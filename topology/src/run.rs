@@ -1,0 +1,520 @@
+//! Running the flight deployment closed loop on the simulator: builds the deployment for a
+//! scenario, starts it with a start-up sequence (enable, tare, force profile, correction,
+//! start cut) run by the on-board sequencer, feeds the scenario's operator motion to the
+//! teleop player as time-tagged segments sent ahead of time (the in-process stand-in for the
+//! delayed ground link), steps it in simulated time (or in real time), writes every
+//! telemetry channel to a CSV, and summarises the run.
+
+use crate::flight::Flight;
+use arm_driver::ArmDriver;
+use controller::HybridController;
+use ft_sensor::FtSensor;
+use kernel::Value;
+use kernel::packet::{Body, CommandPacket, Packet};
+use kernel::svc::dispatcher::Dispatcher;
+use kernel::svc::event_log::EventLog;
+use kernel::svc::health::Health;
+use kernel::svc::link::{Deframer, Framer};
+use kernel::svc::param_db::ParamDb;
+use kernel::svc::rate_group::RateGroups;
+use kernel::svc::sequencer::{self, Sequencer};
+use kernel::svc::tlm_chan::TlmChan;
+use kernel::time::{Clock, SimClock};
+use registration::component::RegistrationComponent;
+use serde_json::json;
+use sim::Scenario;
+use sim::driver::OperatorModel;
+use sim_hw::SimComponent;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use teleop::{Segment, TeleopPlayer};
+
+/// How a run is set up.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Simulated seconds to run (default: the scenario's duration).
+    pub seconds: Option<f64>,
+    /// Write every telemetry channel here.
+    pub telemetry_csv: Option<PathBuf>,
+    /// Rows per second of the telemetry CSV.
+    pub csv_rate_hz: f64,
+    /// Hold the 1 kHz rate against the wall clock instead of running as fast as possible.
+    pub realtime: bool,
+    /// Let the controller apply the registration's correction.
+    pub correction: bool,
+    /// Registration's correction speed (deg/s); default: the scenario's
+    /// `driver.oracle_correction.vel_max_deg_s` if it has one, else Table I's 0.05.
+    pub vel_max_deg_s: Option<f64>,
+    /// How far ahead of their time the operator's segments reach the robot (s).
+    pub link_lead_s: f64,
+    /// Length of one motion segment (s).
+    pub segment_s: f64,
+}
+
+impl Options {
+    /// The defaults for a scenario file.
+    pub fn new(scenario: impl Into<PathBuf>) -> Self {
+        Self {
+            scenario: scenario.into(),
+            seconds: None,
+            telemetry_csv: None,
+            csv_rate_hz: 100.0,
+            realtime: false,
+            correction: true,
+            vel_max_deg_s: None,
+            link_lead_s: 0.2,
+            segment_s: 0.02,
+        }
+    }
+}
+
+/// The operator's side of the link, in process: turns the scenario's operator model into
+/// time-tagged segments and hands each to the teleop player `lead` ahead of its time.
+struct Feeder {
+    op: OperatorModel,
+    t_us: u64,
+    start_us: u64,
+    end_us: u64,
+    lead_us: u64,
+    seg_us: u64,
+    acc: [f64; 3],
+    n: u32,
+    seg_start_us: u64,
+    pending: Option<Segment>,
+    stopped: bool,
+}
+
+impl Feeder {
+    fn new(sc: &Scenario, lead_s: f64, seg_s: f64) -> Self {
+        let total: f64 = sc.operator.segment.iter().map(|s| s.duration_s).sum();
+        let start_us = (sc.operator.start_s * 1e6).round() as u64;
+        Self {
+            op: OperatorModel::new(sc),
+            t_us: 0,
+            start_us,
+            end_us: ((sc.operator.start_s + total) * 1e6).round() as u64 + 500_000,
+            lead_us: (lead_s * 1e6).round() as u64,
+            seg_us: ((seg_s * 1e3).round().max(1.0) as u64) * 1000,
+            acc: [0.0; 3],
+            n: 0,
+            seg_start_us: start_us,
+            pending: None,
+            stopped: false,
+        }
+    }
+
+    /// Sends what is due by `now_us` (the operator works `lead` ahead of the robot).
+    fn feed(&mut self, now_us: u64, topo: &mut Flight) {
+        if let Some(s) = self.pending.take() {
+            if !topo.teleop.comp.seg_in.push((0, s)) {
+                self.pending = Some(s);
+                return;
+            }
+        }
+        while !self.stopped && self.t_us < now_us + self.lead_us {
+            let (v, yaw) = self.op.update(self.t_us as f64 * 1e-6);
+            self.t_us += 1000;
+            if self.t_us <= self.start_us {
+                continue;
+            }
+            self.acc[0] += v[0];
+            self.acc[1] += v[1];
+            self.acc[2] += yaw;
+            self.n += 1;
+            if u64::from(self.n) * 1000 >= self.seg_us {
+                let k = f64::from(self.n);
+                let last = self.seg_start_us + self.seg_us >= self.end_us;
+                let s = Segment {
+                    t_start_us: self.seg_start_us,
+                    duration_us: self.seg_us,
+                    vx: self.acc[0] / k,
+                    vy: self.acc[1] / k,
+                    yaw_rate: self.acc[2] / k,
+                    last,
+                };
+                self.seg_start_us += self.seg_us;
+                self.acc = [0.0; 3];
+                self.n = 0;
+                if !topo.teleop.comp.seg_in.push((0, s)) {
+                    self.pending = Some(s);
+                    return;
+                }
+            }
+            if self.seg_start_us >= self.end_us {
+                self.stopped = true;
+            }
+        }
+    }
+
+    /// Stops the motion stream (the link goes quiet).
+    fn stop(&mut self) {
+        self.stopped = true;
+        self.pending = None;
+    }
+}
+
+/// Running figures kept while stepping (no allocation per tick).
+#[derive(Clone, Debug, Default)]
+struct Stats {
+    force_sq: f64,
+    true_force_sq: f64,
+    force_n: u64,
+    /// |true alpha| at each 10 ms, for the last-10-s maximum.
+    alpha_abs: Vec<f32>,
+}
+
+/// A closed-loop run of the flight deployment on the simulator.
+pub struct FlightRun {
+    /// The deployment.
+    pub topo: Box<Flight>,
+    clock: SimClock,
+    feeder: Feeder,
+    stats: Stats,
+    end_us: u64,
+    csv: Option<(std::io::BufWriter<std::fs::File>, u64)>,
+    wall: std::time::Instant,
+    wall_s: f64,
+    scenario: Scenario,
+    options: Options,
+    mode_slot: usize,
+    ferr_slot: usize,
+    desired_slot: usize,
+}
+
+fn slot_index(name: &str) -> Result<usize, String> {
+    let names = channel_names();
+    names
+        .iter()
+        .position(|n| n == name)
+        .ok_or_else(|| format!("no telemetry channel {name}"))
+}
+
+/// The dictionary names of every telemetry slot, in the deployment's order.
+pub fn channel_names() -> Vec<String> {
+    let mut v = Vec::new();
+    for i in Flight::INSTANCES {
+        for c in i.channels {
+            v.push(format!(
+                "{}.{}",
+                i.name,
+                kernel::dictionary::screaming(c.name)
+            ));
+        }
+    }
+    v
+}
+
+/// The start-up sequence: enable, tare, force profile, correction, cut (following the
+/// operator).
+pub fn startup_sequence(sc: &Scenario, o: &Options) -> String {
+    let f = &sc.force;
+    let (amp, period) = if f.profile == "sinusoid" {
+        (f.amplitude_n, f.period_s)
+    } else {
+        (0.0, 1.0)
+    };
+    let vel = o
+        .vel_max_deg_s
+        .or_else(|| {
+            sc.driver
+                .oracle_correction
+                .as_ref()
+                .map(|c| c.vel_max_deg_s)
+        })
+        .unwrap_or(0.05);
+    format!(
+        "# start-up: generated from the scenario\n\
+         R0 reg.VEL_MAX_DEG_S_PRM_SET {vel}\n\
+         R0 arm.ENABLE\n\
+         R0.05 ft.TARE\n\
+         R0 ctrl.SET_FORCE_PROFILE {} {amp} {period}\n\
+         R0 ctrl.SET_CORRECTION {}\n\
+         R0 ctrl.START_CUT 0 0\n",
+        f.mean_n, o.correction
+    )
+}
+
+impl FlightRun {
+    /// Builds and starts the deployment for the options' scenario.
+    pub fn new(options: Options) -> Result<Self, String> {
+        let sc = Scenario::load(&options.scenario)
+            .map_err(|e| format!("{}: {e}", options.scenario.display()))?;
+        Self::with_scenario(sc, options)
+    }
+
+    /// Builds and starts the deployment for a scenario already loaded.
+    pub fn with_scenario(sc: Scenario, options: Options) -> Result<Self, String> {
+        let simc = SimComponent::new(&sc).map_err(|e| e.to_string())?;
+        let model = *simc.sim().nominal_model();
+        let scaling = *simc.sim().scaling();
+        let tool = *simc.sim().tool_mass();
+        let seq_text = startup_sequence(&sc, &options);
+        let seq = Sequencer::new(sequencer::parse(&seq_text, Flight::INSTANCES));
+        if let Some(e) = seq.load_error() {
+            return Err(format!("start-up sequence: {e:?}"));
+        }
+        let reg = RegistrationComponent::new().map_err(|e| format!("registration: {e:?}"))?;
+        let mut topo = Box::new(Flight::new(
+            simc,
+            ArmDriver::new(model),
+            FtSensor::new(scaling, tool, sc.sensor.tip_m),
+            HybridController::new(model),
+            reg,
+            TeleopPlayer::new(),
+            Dispatcher::new(),
+            seq,
+            EventLog::new(),
+            TlmChan::new(),
+            ParamDb::new(),
+            RateGroups::new(),
+            Health::new(1, 3),
+            Framer::new(),
+            Deframer::new(),
+            crate::flight::Downlink::default(),
+        ));
+        topo.start();
+        let run_op = topo.seq.base
+            + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
+        topo.command(
+            1,
+            CommandPacket {
+                opcode: run_op,
+                seq: 1,
+                args: heapless::Vec::new(),
+            },
+        );
+        let seconds = options.seconds.unwrap_or(sc.run.duration_s).max(0.0);
+        let end_us = (seconds * 1e6).round() as u64;
+        let csv = match &options.telemetry_csv {
+            Some(p) => {
+                let f = std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?;
+                let mut w = std::io::BufWriter::new(f);
+                let header = channel_names().join(",");
+                writeln!(w, "t_s,{header}").map_err(|e| e.to_string())?;
+                let every = (1e6 / options.csv_rate_hz.clamp(0.1, 1000.0)).round() as u64;
+                Some((w, every.max(1000)))
+            }
+            None => None,
+        };
+        let stats = Stats {
+            alpha_abs: Vec::with_capacity((seconds * 100.0) as usize + 2),
+            ..Stats::default()
+        };
+        Ok(Self {
+            feeder: Feeder::new(&sc, options.link_lead_s, options.segment_s),
+            topo,
+            clock: SimClock::new(),
+            stats,
+            end_us,
+            csv,
+            wall: std::time::Instant::now(),
+            wall_s: 0.0,
+            scenario: sc,
+            options,
+            mode_slot: slot_index("ctrl.MODE")?,
+            ferr_slot: slot_index("ctrl.FORCE_ERROR")?,
+            desired_slot: slot_index("ctrl.DESIRED_FORCE")?,
+        })
+    }
+
+    /// Simulated time now (s).
+    pub fn time_s(&self) -> f64 {
+        self.clock.now().as_secs_f64()
+    }
+
+    /// True when the run reached its end.
+    pub fn done(&self) -> bool {
+        self.clock.now().as_micros() >= self.end_us
+    }
+
+    /// One 1 ms cycle: the operator's link, the deployment's tick, the bookkeeping.
+    pub fn step(&mut self) {
+        let now = self.clock.now();
+        let us = now.as_micros();
+        self.feeder.feed(us, &mut self.topo);
+        self.topo.tick(now);
+        if us % 10_000 == 0 {
+            self.record(us);
+        }
+        self.clock.step(Flight::BASE_PERIOD_US);
+    }
+
+    fn slot(&self, i: usize) -> Option<Value> {
+        self.topo
+            .telemetry()
+            .nth(i)
+            .filter(|s| s.valid)
+            .map(|s| s.value)
+    }
+
+    fn record(&mut self, us: u64) {
+        let truth = self.topo.sim.comp.sim().truth();
+        self.stats.alpha_abs.push(truth.alpha_deg.abs() as f32);
+        let cutting = self.slot(self.mode_slot) == Some(Value::U8(controller::Mode::Cutting as u8));
+        if cutting {
+            if let (Some(e), Some(d)) = (self.slot(self.ferr_slot), self.slot(self.desired_slot)) {
+                self.stats.force_sq += e.as_f64().powi(2);
+                self.stats.true_force_sq += (truth.normal_force_n - d.as_f64()).powi(2);
+                self.stats.force_n += 1;
+            }
+        }
+        if let Some((w, every)) = &mut self.csv {
+            if us % *every == 0 {
+                let _ = write!(w, "{}", us as f64 * 1e-6);
+                for s in self.topo.telemetry() {
+                    let v = if s.valid { s.value.as_f64() } else { f64::NAN };
+                    let _ = write!(w, ",{v}");
+                }
+                let _ = writeln!(w);
+            }
+        }
+    }
+
+    /// Runs in simulated time (as fast as it goes) until `t_s`.
+    pub fn run_until(&mut self, t_s: f64) {
+        let end = ((t_s * 1e6).round() as u64).min(self.end_us);
+        let t0 = std::time::Instant::now();
+        while self.clock.now().as_micros() < end {
+            self.step();
+        }
+        self.wall_s += t0.elapsed().as_secs_f64();
+    }
+
+    /// Runs to the end: in simulated time, or holding 1 kHz against the wall clock.
+    pub fn run(&mut self) -> Option<kernel::svc::driver::DriverStats> {
+        self.wall = std::time::Instant::now();
+        if self.options.realtime {
+            self.topo.timer = kernel::svc::driver::monotonic_ns;
+            let remaining = self.end_us.saturating_sub(self.clock.now().as_micros()) / 1000;
+            let cfg = kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1));
+            let t0 = std::time::Instant::now();
+            let stats = kernel::svc::driver::run(cfg, remaining, |_| self.step());
+            self.wall_s += t0.elapsed().as_secs_f64();
+            Some(stats)
+        } else {
+            self.run_until(f64::INFINITY);
+            None
+        }
+    }
+
+    /// Sends a ground command (one sequence line's command part, e.g. `ctrl.STOP` or
+    /// `sim.INJECT_FAULT 1 0.5`) up the link: framed, deframed, dispatched.
+    pub fn uplink(&mut self, command: &str) -> Result<(), String> {
+        let seq = sequencer::parse(&format!("R0 {command}\n"), Flight::INSTANCES)
+            .map_err(|e| format!("{e:?}"))?;
+        let step = seq.first().ok_or("no command")?;
+        let pkt = Packet::new(0, self.clock.now(), Body::Command(step.cmd.clone()));
+        let mut buf = [0u8; kernel::packet::MAX_PACKET];
+        let n = pkt.encode(&mut buf).map_err(|e| e.to_string())?;
+        let (c, mut ctx) = self.topo.deframer.split(&mut self.topo.bus);
+        c.on_bytes(&mut ctx, 0, &buf[..n]);
+        self.topo.propagate();
+        Ok(())
+    }
+
+    /// The operator stops sending motion (the link goes quiet).
+    pub fn stop_motion_stream(&mut self) {
+        self.feeder.stop();
+    }
+
+    /// The latest value of a telemetry channel, by dictionary name.
+    pub fn tlm(&self, name: &str) -> Option<Value> {
+        slot_index(name).ok().and_then(|i| self.slot(i))
+    }
+
+    /// The names of the fault events (WARNING_HI and FATAL) that went down, with counts.
+    pub fn faults(&self) -> Vec<(String, u32)> {
+        self.topo
+            .downlink
+            .comp
+            .faults
+            .iter()
+            .map(|&(id, n)| (Flight::event_name(id), n))
+            .collect()
+    }
+
+    /// Flushes the telemetry CSV.
+    pub fn flush(&mut self) -> Result<(), String> {
+        if let Some((w, _)) = &mut self.csv {
+            w.flush().map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+
+    /// The run's summary.
+    pub fn summary(&self) -> serde_json::Value {
+        let truth = self.topo.sim.comp.sim().truth();
+        let sim_s = self.time_s();
+        let last10 = (sim_s - 10.0).max(0.0);
+        let from = (last10 * 100.0).round() as usize;
+        let max_last10 = self
+            .stats
+            .alpha_abs
+            .iter()
+            .skip(from)
+            .fold(0.0f64, |m, &a| m.max(f64::from(a)));
+        let rms = |sq: f64| {
+            if self.stats.force_n > 0 {
+                (sq / self.stats.force_n as f64).sqrt()
+            } else {
+                f64::NAN
+            }
+        };
+        let counts = self.topo.evlog.comp.counts();
+        let mut sev = serde_json::Map::new();
+        for (s, n) in kernel::Severity::ALL.iter().zip(counts) {
+            sev.insert(s.name().to_string(), json!(n));
+        }
+        let faults: Vec<String> = self.faults().into_iter().map(|(n, _)| n).collect();
+        let est = self.topo.reg.comp.last_estimate();
+        let alpha = self.tlm("reg.ALPHA_E_DEG").map(|v| v.as_f64());
+        let wall = self.wall_s.max(1e-9);
+        json!({
+            "scenario": self.scenario.run.name,
+            "seed": self.scenario.run.seed,
+            "sim_seconds": sim_s,
+            "wall_seconds": self.wall_s,
+            "real_time_factor": sim_s / wall,
+            "correction": self.options.correction,
+            "final_alpha_e_deg": alpha,
+            "final_alpha_sigma_deg": est.map(|e| e.alpha_sigma_rad.to_degrees()),
+            "final_beta_e_deg": est.and_then(|e| e.beta_rad).map(f64::to_degrees),
+            "normal_observable": est.map(|e| e.observability == registration::Observability::Full),
+            "final_true_misalignment_deg": truth.alpha_deg,
+            "final_true_beta_deg": truth.beta_deg,
+            "max_abs_true_misalignment_last_10s_deg": max_last10,
+            "force_rms_error_n": rms(self.stats.force_sq),
+            "true_force_rms_error_n": rms(self.stats.true_force_sq),
+            "cut_distance_m": self.tlm("ctrl.CUT_DISTANCE").map(|v| v.as_f64()),
+            "estimates": self.topo.reg.comp.estimator().counters().estimates,
+            "faults": faults,
+            "events": sev,
+            "dropped": self.topo.bus.total_dropped(),
+            "frames_down": self.topo.downlink.comp.frames,
+        })
+    }
+}
+
+/// Runs a scenario to its end and returns the summary (and writes the CSV if asked).
+pub fn run(options: Options) -> Result<serde_json::Value, String> {
+    let mut r = FlightRun::new(options)?;
+    let rt = r.run();
+    r.flush()?;
+    let mut s = r.summary();
+    if let Some(st) = rt {
+        s["realtime"] = json!({
+            "achieved_hz": st.achieved_hz(),
+            "slips": st.slips,
+            "late_p50_us": st.late_percentile_us(0.5),
+            "late_p99_us": st.late_percentile_us(0.99),
+        });
+    }
+    Ok(s)
+}
+
+/// The scenario directory of the repository.
+pub fn scenario_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../sim/scenarios")
+}
