@@ -36,7 +36,7 @@ use model::{HOME, WamModel};
 pub const CYCLE_S: f64 = 1e-3;
 
 /// Allowed soft-limit margins (rad), for `SET_LIMITS` and the `MARGIN_RAD` parameter.
-pub const MARGIN_RANGE: (f64, f64) = (0.0, 0.5);
+pub const MARGIN_RANGE: (f64, f64) = (0.0, 1.0);
 /// Allowed joint speed limits (rad/s), for `SET_LIMITS` and the `MAX_SPEED_RAD_S` parameter.
 pub const MAX_SPEED_RANGE: (f64, f64) = (0.01, 4.0);
 
@@ -124,7 +124,7 @@ kernel::params! {
     /// Parameters of the arm driver.
     pub enum ArmDriverParam {
         /// Soft joint limits: the model's limits moved inwards by this margin.
-        MarginRad = 0x00: f64 = 0.05, range(0.0, 0.5) in "rad",
+        MarginRad = 0x00: f64 = 0.05, range(0.0, 1.0) in "rad",
         /// Joint speed limit: the largest step of the command per cycle is this times 1 ms.
         MaxSpeedRadS = 0x01: f64 = 1.0, range(0.01, 4.0) in "rad/s",
         /// The watchdog trips when the feedback's counter has not advanced for this many cycles.
