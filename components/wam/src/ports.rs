@@ -101,7 +101,11 @@ pub struct Wrench {
 
 impl Default for Wrench {
     fn default() -> Self {
-        Self { f: Vector3::zeros(), m: Vector3::zeros(), valid: false }
+        Self {
+            f: Vector3::zeros(),
+            m: Vector3::zeros(),
+            valid: false,
+        }
     }
 }
 
@@ -132,7 +136,11 @@ pub struct Correction {
 
 impl Default for Correction {
     fn default() -> Self {
-        Self { omega: Vector3::zeros(), alpha_e: 0.0, valid: false }
+        Self {
+            omega: Vector3::zeros(),
+            alpha_e: 0.0,
+            valid: false,
+        }
     }
 }
 
