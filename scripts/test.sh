@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 cargo build --workspace --all-targets --locked
 cargo test --workspace --no-run --locked
-scripts/netns.sh cargo test --workspace --offline --locked
+scripts/netns.sh cargo test --workspace --offline --locked --no-fail-fast

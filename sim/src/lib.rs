@@ -15,8 +15,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod driver;
-pub mod ik;
-pub mod kinematics;
+pub use wam::{ik, kinematics};
 pub mod noise;
 pub mod plate;
 pub mod run;

@@ -4,6 +4,8 @@
 //! and the sim's step alone on the same scenario, so the flight software's own cost is the
 //! difference.
 
+#![allow(missing_docs)] // criterion_group! generates an undocumented function
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::time::{Duration, Instant};
 use topology::run::{FlightRun, Options, scenario_dir};

@@ -27,7 +27,7 @@ use wam::{ArmState, JointCmd, JointFeedback, JointTarget, Joints, N_JOINTS, all_
 
 pub mod model {
     //! The nominal kinematic model, imported in this one place (it moves from `sim` to `wam`).
-    pub use sim::kinematics::{HOME, JointLimit, WamModel};
+    pub use wam::kinematics::{HOME, JointLimit, WamModel};
 }
 
 use model::{HOME, WamModel};

@@ -26,8 +26,8 @@ pub mod law;
 /// The nominal kinematic model and the IK rate solver: imported here and only here, so that
 /// their move from `sim` to `wam` is a one-line change.
 pub mod model {
-    pub use sim::ik::{pose_error, rate_solve};
-    pub use sim::kinematics::{FkFrames, Pose, WamModel};
+    pub use wam::ik::{pose_error, rate_solve};
+    pub use wam::kinematics::{FkFrames, Pose, WamModel};
 }
 
 pub use controller::{ControllerOut, HybridController};

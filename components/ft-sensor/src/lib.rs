@@ -35,8 +35,8 @@ pub mod filter;
 pub mod model {
     //! The JR3 scaling, the tool's mass and the sensor-to-cutter rotation, imported in this
     //! one place (they move from `sim` to `wam`).
-    pub use sim::kinematics::ToolTransform;
-    pub use sim::sensor::{COUNTS_FULL_SCALE, Jr3Scaling, ToolMass};
+    pub use wam::jr3::{COUNTS_FULL_SCALE, Jr3Scaling, ToolMass};
+    pub use wam::kinematics::ToolTransform;
 }
 
 use filter::{CUTOFF_RANGE_HZ, LowPass, N_CH, Order};

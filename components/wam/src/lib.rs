@@ -1,4 +1,5 @@
-//! The robot's port types: the typed data the flight components (arm driver, F/T sensor,
+//! The WAM's nominal model (kinematics, differential IK, the JR3's scaling) and the robot's
+//! port types: the typed data the flight components (arm driver, F/T sensor,
 //! hybrid controller, registration, teleop player) and the hardware side (the real WAM and
 //! JR3 drivers, or the simulator) exchange each cycle. Plain `Copy` data, no allocation.
 //!
@@ -8,6 +9,14 @@
 //! load the environment puts on the tool, in the cutter frame at the tip, so pressing into the
 //! surface gives a positive `f.z` (the normal force).
 
+// Index loops over the 7 joints and 6 channels read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod ik;
+pub mod jr3;
+pub mod kinematics;
 pub mod ports;
 
+pub use jr3::{Jr3Scaling, ToolMass};
+pub use kinematics::{Pose, WamModel};
 pub use ports::*;

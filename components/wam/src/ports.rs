@@ -2,17 +2,12 @@
 //! state and wrench, operator motion and registration correction, joint targets, hardware
 //! commands.
 
-use nalgebra::{Matrix3, SMatrix, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
-/// Number of joints of the WAM.
-pub const N_JOINTS: usize = 7;
+pub use crate::kinematics::{Jacobian, N_JOINTS};
 
 /// A joint vector (rad, or rad/s).
-pub type Joints = [f64; N_JOINTS];
-
-/// The 6 x 7 geometric Jacobian of the cutter tip (rows: linear, then angular velocity, in
-/// the base frame).
-pub type Jacobian = SMatrix<f64, 6, N_JOINTS>;
+pub type Joints = crate::kinematics::JointVector;
 
 /// Hardware -> arm driver: one encoder reading.
 #[derive(Clone, Copy, Debug, PartialEq)]
