@@ -105,9 +105,17 @@ pub struct Bus {
     pub params: Queue<ParamUpdate, PARAM_BUS_CAPACITY>,
     /// Everything dropped so far.
     pub drops: DropCounters,
+    /// Counts every message, event, response and parameter update put anywhere for
+    /// routing (wrapping): the topology routes again only while it changes.
+    pub activity: u32,
 }
 
 impl Bus {
+    /// Notes that something was put somewhere for routing.
+    pub fn touch(&mut self) {
+        self.activity = self.activity.wrapping_add(1);
+    }
+
     /// An empty bus at time zero.
     pub fn new() -> Self {
         Self::default()

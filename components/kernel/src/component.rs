@@ -142,6 +142,7 @@ impl<'a, C: Component> Ctx<'a, C> {
     /// Sends a message on an output port. Returns `false` (and counts a drop) if the
     /// outbox is full.
     pub fn send(&mut self, msg: C::Out) -> bool {
+        self.bus.touch();
         let ok = self.out.push(msg);
         if !ok {
             self.bus.drops.outbox = self.bus.drops.outbox.saturating_add(1);
@@ -171,6 +172,7 @@ impl<'a, C: Component> Ctx<'a, C> {
             time: self.bus.now,
             args: ev.args(),
         };
+        self.bus.touch();
         self.bus.events.push(rec);
     }
 
@@ -192,6 +194,7 @@ impl<'a, C: Component> Ctx<'a, C> {
 
     /// Answers a command that was left [`CmdReply::Pending`].
     pub fn respond(&mut self, token: CmdToken, status: CmdStatus) {
+        self.bus.touch();
         self.bus.responses.push(CmdResponse {
             opcode: token.opcode,
             seq: token.seq,

@@ -360,6 +360,7 @@ macro_rules! topology {
             /// Hands a command to the dispatcher as if it came in on the dispatcher's
             /// input port `port` (0: the ground), and routes everything that follows.
             pub fn command(&mut self, port: $crate::PortNum, cmd: $crate::packet::CommandPacket) -> bool {
+                self.bus.touch();
                 let accepted = <_ as $crate::svc::DispatchService>::accept(&mut self.$disp.comp, port, cmd);
                 if !accepted {
                     self.bus.drops.async_queue = self.bus.drops.async_queue.saturating_add(1);
@@ -371,8 +372,10 @@ macro_rules! topology {
             /// Routes until nothing moves (bounded by the routing-pass limit).
             pub fn propagate(&mut self) {
                 for _ in 0..$crate::topology::MAX_ROUTING_PASSES {
+                    let before = self.bus.activity;
                     let moved = self.route_ports() | self.route_services();
-                    if !moved {
+                    // Done when nothing moved, or when what moved made nothing new.
+                    if !moved || self.bus.activity == before {
                         return;
                     }
                 }
@@ -406,7 +409,12 @@ macro_rules! topology {
             fn route_services(&mut self) -> bool {
                 let mut moved = false;
                 // Commands waiting at the dispatcher go to their instance.
-                for _ in 0..$crate::svc::MAX_COMMANDS_PER_PASS {
+                for i in 0..=$crate::svc::MAX_COMMANDS_PER_PASS {
+                    if i == $crate::svc::MAX_COMMANDS_PER_PASS {
+                        // More may wait: route again.
+                        self.bus.touch();
+                        break;
+                    }
                     let Some((port, cmd)) = <_ as $crate::svc::DispatchService>::next(&mut self.$disp.comp) else { break };
                     moved = true;
                     let found = self.run_command(&cmd);
@@ -485,6 +493,7 @@ macro_rules! __connect {
         if let $out::$port(n, v) = &$msg {
             if *n == $sp {
                 $delivered = true;
+                $self.bus.touch();
                 if !$self
                     .$dst
                     .comp
