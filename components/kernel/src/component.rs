@@ -192,6 +192,18 @@ impl<'a, C: Component> Ctx<'a, C> {
         slot.updated = true;
     }
 
+    /// Writes telemetry slot `index` directly (for proxies re-emitting another thread's
+    /// telemetry).
+    #[cfg(feature = "std")]
+    pub(crate) fn tlm_slot(&mut self, index: usize, value: crate::Value, time: Time) {
+        if let Some(slot) = self.tlm.get_mut(index) {
+            slot.value = value;
+            slot.time = time;
+            slot.valid = true;
+            slot.updated = true;
+        }
+    }
+
     /// Answers a command that was left [`CmdReply::Pending`].
     pub fn respond(&mut self, token: CmdToken, status: CmdStatus) {
         self.bus.touch();

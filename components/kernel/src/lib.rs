@@ -10,6 +10,8 @@
 //! the dictionary's JSON and the [`harness`] for component unit tests.
 #![cfg_attr(not(feature = "std"), no_std)]
 
+#[cfg(feature = "std")]
+pub mod active;
 pub mod bus;
 pub mod component;
 pub mod defs;

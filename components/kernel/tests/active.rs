@@ -1,0 +1,304 @@
+//! Active components: a component on its own thread inside a deployment. Its inputs cross
+//! to its thread through bounded channels, its outputs, events, telemetry and command
+//! responses come back and are routed like any other's; in lockstep mode a run is
+//! deterministic; a full channel refuses work and counts it.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use kernel::active::{Active, ActiveComponent};
+use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
+use kernel::packet::CommandPacket;
+use kernel::svc::dispatcher::Dispatcher;
+use kernel::svc::event_log::EventLog;
+use kernel::svc::health::Health;
+use kernel::svc::param_db::ParamDb;
+use kernel::svc::rate_group::{NoOut, RateGroups};
+use kernel::svc::tlm_chan::TlmChan;
+use kernel::time::{Clock, SimClock};
+use kernel::{
+    CmdStatus, Component, ComponentKind, NoChannels, NoCommands, NoEvents, NoParams, Value,
+};
+
+kernel::commands! {
+    /// Commands of the worker.
+    pub enum WorkerCmd {
+        /// Sets the gain (at most 10).
+        SetGain = 0x00 { gain: u32 },
+    }
+}
+
+kernel::events! {
+    /// Events of the worker.
+    pub enum WorkerEvent {
+        /// The gain changed (emitted on the worker's thread).
+        GainSet = 0x00 { gain: u32 } ActivityHi "gain set to {}",
+    }
+}
+
+kernel::telemetry! {
+    /// Channels of the worker.
+    pub enum WorkerTlm {
+        /// Messages handled.
+        Handled = 0x00: u32,
+    }
+}
+
+/// Output ports of the worker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WorkerOut {
+    /// gain x input, with a flag: was it computed off the topology's thread?
+    Product(PortNum, (u64, bool)),
+    /// The answer to a ping.
+    Pong(PortNum, u32),
+}
+
+/// Multiplies what it gets by its gain, on its own thread.
+pub struct Worker {
+    gain: u32,
+    handled: u32,
+    main: std::thread::ThreadId,
+    slow: bool,
+}
+
+impl Component for Worker {
+    const KIND: ComponentKind = ComponentKind::Active;
+    type Out = WorkerOut;
+    type Cmd = WorkerCmd;
+    type Event = WorkerEvent;
+    type Tlm = WorkerTlm;
+    type Param = NoParams;
+
+    fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: WorkerCmd, _t: CmdToken) -> CmdReply {
+        match cmd {
+            WorkerCmd::SetGain { gain } if gain <= 10 => {
+                self.gain = gain;
+                ctx.event(WorkerEvent::GainSet { gain });
+                CmdReply::Done(CmdStatus::Ok)
+            }
+            WorkerCmd::SetGain { .. } => CmdReply::Done(CmdStatus::ValidationError),
+        }
+    }
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        ctx.tlm(WorkerTlm::Handled(self.handled));
+    }
+}
+
+impl ActiveComponent for Worker {
+    type Msg = u32;
+
+    fn handle(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, msg: u32) {
+        if self.slow {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        self.handled += 1;
+        let off_main = std::thread::current().id() != self.main;
+        ctx.send(WorkerOut::Product(
+            0,
+            (u64::from(msg) * u64::from(self.gain), off_main),
+        ));
+    }
+
+    fn pong(port: PortNum, key: u32) -> Option<WorkerOut> {
+        Some(WorkerOut::Pong(port, key))
+    }
+}
+
+/// Output ports of the source.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SourceOut {
+    /// 1, 2, 3, ... one per tick.
+    Value(PortNum, u32),
+}
+
+/// Sends 1, 2, 3, ... one per tick.
+#[derive(Default)]
+pub struct Source {
+    n: u32,
+}
+
+impl Component for Source {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = SourceOut;
+    type Cmd = NoCommands;
+    type Event = NoEvents;
+    type Tlm = NoChannels;
+    type Param = NoParams;
+
+    fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
+        self.n += 1;
+        ctx.send(SourceOut::Value(0, self.n));
+    }
+}
+
+/// Collects what the worker sends.
+#[derive(Default)]
+pub struct Collector {
+    /// Products received, in order.
+    pub got: Vec<(u64, bool)>,
+}
+
+impl Collector {
+    /// Input port: a product.
+    pub fn on_product(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &(u64, bool)) {
+        self.got.push(*v);
+    }
+
+    /// Input port: command responses (the ground).
+    pub fn on_status(
+        &mut self,
+        _ctx: &mut Ctx<'_, Self>,
+        _port: PortNum,
+        _r: &kernel::bus::CmdResponse,
+    ) {
+    }
+}
+
+impl Component for Collector {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = NoOut;
+    type Cmd = NoCommands;
+    type Event = NoEvents;
+    type Tlm = NoChannels;
+    type Param = NoParams;
+}
+
+kernel::topology! {
+    /// A deployment with an active component.
+    pub struct WithActive {
+        instances {
+            source: Source = 0x1000 { Value[0] => worker.input[0] },
+            worker: Active<Worker> = 0x2000 {
+                Product[0] -> collector.on_product[0],
+                Pong[0] -> health.on_pong[0],
+            },
+            collector: Collector = 0x3000 {},
+            cmd_disp: Dispatcher = 0x0100_0000 { Status[0] -> collector.on_status[0] },
+            evlog: EventLog = 0x0101_0000 {},
+            tlm_chan: TlmChan = 0x0102_0000 {},
+            prm_db: ParamDb = 0x0103_0000 {},
+            rg: RateGroups = 0x0104_0000 {},
+            health: Health = 0x0105_0000 { Ping[0] => worker.ping_in[0] },
+        }
+        services {
+            dispatcher: cmd_disp,
+            event_log: evlog,
+            telemetry: tlm_chan,
+            params: prm_db,
+            rate_groups: rg,
+        }
+        rate_groups(base_period_us = 1000) {
+            1: [source, worker],
+            10: [health, tlm_chan, evlog, cmd_disp],
+        }
+    }
+}
+
+fn deployment(lockstep: bool) -> WithActive {
+    deployment_with(lockstep, false)
+}
+
+fn deployment_with(lockstep: bool, slow: bool) -> WithActive {
+    let w = Worker {
+        gain: 3,
+        handled: 0,
+        main: std::thread::current().id(),
+        slow,
+    };
+    let active = Active::spawn(w, "worker", 0x2000)
+        .unwrap()
+        .lockstep(lockstep);
+    let mut t = WithActive::new(
+        Source::default(),
+        active,
+        Collector::default(),
+        Dispatcher::new(),
+        EventLog::new(),
+        TlmChan::new(),
+        ParamDb::new(),
+        RateGroups::new(),
+        Health::new(1, 3),
+    );
+    t.start();
+    t
+}
+
+fn run(t: &mut WithActive, clock: &mut SimClock, ticks: u64) {
+    for _ in 0..ticks {
+        t.tick(clock.now());
+        clock.step(1000);
+    }
+}
+
+#[test]
+fn inputs_are_handled_on_the_components_own_thread_and_outputs_come_back() {
+    let mut t = deployment(true);
+    let mut clock = SimClock::new();
+    run(&mut t, &mut clock, 200);
+    let got = &t.collector.comp.got;
+    // In lockstep each value comes back in the tick it was sent.
+    assert_eq!(got.len(), 200);
+    assert!(
+        got.iter().all(|&(_, off_main)| off_main),
+        "handled on the topology's thread"
+    );
+    assert_eq!(
+        got.iter().map(|g| g.0).collect::<Vec<_>>(),
+        (1..=200u64).map(|n| 3 * n).collect::<Vec<_>>()
+    );
+    // Its telemetry crossed back too, and it answers health pings.
+    let handled = t.telemetry().find(|s| s.id == 0x2000).unwrap();
+    assert!(
+        matches!(handled.value, Value::U32(n) if n >= 199),
+        "{handled:?}"
+    );
+    let late = t.telemetry().find(|s| s.id == 0x0105_0000).unwrap();
+    assert_eq!(late.value, Value::U32(0));
+}
+
+#[test]
+fn commands_are_answered_from_its_thread() {
+    let mut t = deployment(true);
+    let mut clock = SimClock::new();
+    run(&mut t, &mut clock, 5);
+    let mut buf = [0u8; 8];
+    let n = postcard::to_slice(&5u32, &mut buf).unwrap().len();
+    t.command(0, CommandPacket::new(0x2000, 1, &buf[..n]).unwrap());
+    let n = postcard::to_slice(&50u32, &mut buf).unwrap().len();
+    t.command(0, CommandPacket::new(0x2000, 2, &buf[..n]).unwrap());
+    run(&mut t, &mut clock, 20);
+    let last = *t.collector.comp.got.last().unwrap();
+    assert_eq!(last.0 % 5, 0, "the new gain is in effect: {last:?}");
+    // One OK, one VALIDATION_ERROR; the event emitted on the worker's thread was logged.
+    assert_eq!(
+        t.evlog.comp.counts()[kernel::Severity::ActivityHi as usize],
+        1
+    );
+    let errors = t.telemetry().find(|s| s.id == 0x0100_0001).unwrap();
+    assert_eq!(errors.value, Value::U32(1));
+}
+
+#[test]
+fn lockstep_runs_are_deterministic() {
+    let go = || {
+        let mut t = deployment(true);
+        let mut clock = SimClock::new();
+        run(&mut t, &mut clock, 300);
+        t.collector.comp.got.clone()
+    };
+    assert_eq!(go(), go());
+}
+
+#[test]
+fn a_full_channel_refuses_work_and_counts_it() {
+    // A slow worker (2 ms a message) and 100 values at once into a channel of 32.
+    let mut t = deployment_with(false, true);
+    for k in 0..100 {
+        let _ = t.worker.comp.input.push((0, k));
+    }
+    assert!(t.worker.comp.refused() > 0, "a bounded channel must refuse");
+    assert!(t.worker.comp.refused() < 100);
+    // And the deployment goes on.
+    let mut clock = SimClock::new();
+    run(&mut t, &mut clock, 10);
+}
