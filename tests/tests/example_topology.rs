@@ -256,3 +256,35 @@ fn two_runs_downlink_identical_bytes() {
     assert!(!a.is_empty());
     assert_eq!(a, b);
 }
+
+#[test]
+fn a_stored_value_its_component_refuses_gives_the_default_and_a_warning() {
+    let dir = std::env::temp_dir().join(format!("example-params-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("params.bin");
+    // A well-formed file whose Step (range 1..=100) is 500, and whose Threshold has the
+    // wrong type.
+    let bytes = kernel::svc::param_db::ParamDb::encode_file(&[
+        (0x1000, Value::U32(500)),
+        (0x3000, Value::F64(1.0)),
+    ]);
+    std::fs::write(&path, bytes).unwrap();
+    let mut topo = Example::build(Some(&path));
+    topo.start();
+    let mut clock = SimClock::new();
+    run(&mut topo, &mut clock, 2);
+    assert_eq!(
+        tlm(&topo, "counter.COUNT"),
+        Value::U32(2),
+        "the default step (1) is in effect"
+    );
+    let rejected: Vec<_> = topo
+        .evlog
+        .comp
+        .recent()
+        .filter(|e| e.id == 0x0103_0006)
+        .map(|e| e.args[0])
+        .collect();
+    assert_eq!(rejected, vec![Value::U32(0x1000), Value::U32(0x3000)]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

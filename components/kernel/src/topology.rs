@@ -320,6 +320,10 @@ macro_rules! topology {
                         if !applied {
                             let _ = $crate::component::apply_param(c, &mut ctx, i, def.default);
                         }
+                        if stored.is_some() && !applied {
+                            let (db, mut ctx) = self.$prmdb.split(&mut self.bus);
+                            <_ as $crate::svc::ParamService>::rejected(db, &mut ctx, $base + def.local);
+                        }
                     }
                 )+
                 self.propagate();

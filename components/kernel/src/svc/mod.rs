@@ -68,6 +68,9 @@ pub trait ParamService: Component {
     fn value(&self, id: u32) -> Option<Value>;
     /// Stages a value a component accepted.
     fn stage(&mut self, ctx: &mut Ctx<'_, Self>, p: ParamUpdate);
+    /// A stored value of parameter `id` was refused by its component at load (wrong type,
+    /// out of range, or refused): the default is in effect instead.
+    fn rejected(&mut self, ctx: &mut Ctx<'_, Self>, id: u32);
 }
 
 /// The rate-group service's hook.

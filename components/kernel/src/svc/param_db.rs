@@ -38,6 +38,8 @@ crate::events! {
         SaveFailed = 0x04 {} WarningHi "could not write the parameter file",
         /// The database is full and a value was not staged.
         Full = 0x05 { id: u32 } WarningHi "parameter database full: {} not staged",
+        /// A stored value was refused by its component at load: the default is used.
+        Rejected = 0x06 { id: u32 } WarningLo "stored value of parameter {} refused at load: default used" throttle 20,
     }
 }
 
@@ -206,6 +208,10 @@ impl ParamService for ParamDb {
 
     fn value(&self, id: u32) -> Option<Value> {
         self.store.iter().find(|e| e.0 == id).map(|e| e.1)
+    }
+
+    fn rejected(&mut self, ctx: &mut Ctx<'_, Self>, id: u32) {
+        ctx.event(ParamDbEvent::Rejected { id });
     }
 
     fn stage(&mut self, ctx: &mut Ctx<'_, Self>, p: ParamUpdate) {
