@@ -288,3 +288,28 @@ fn a_stored_value_its_component_refuses_gives_the_default_and_a_warning() {
     assert_eq!(rejected, vec![Value::U32(0x1000), Value::U32(0x3000)]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_command_the_full_dispatcher_queue_refuses_is_answered_busy() {
+    let mut topo = Example::build(None);
+    topo.start();
+    // 20 commands arrive before the dispatcher can run any: its queue holds 16.
+    for seq in 1..=20 {
+        let cmd = CommandPacket::new(0x1000, seq, &[]).unwrap();
+        let (c, mut ctx) = topo.cmd_disp.split(&mut topo.bus);
+        c.on_command(&mut ctx, 0, &cmd);
+    }
+    topo.propagate();
+    let mut clock = SimClock::new();
+    run(&mut topo, &mut clock, 200);
+    let r = responses(&topo);
+    let busy: Vec<u32> = r
+        .iter()
+        .filter(|x| x.2 == CmdStatus::Busy)
+        .map(|x| x.1)
+        .collect();
+    let ok = r.iter().filter(|x| x.2 == CmdStatus::Ok).count();
+    assert_eq!(busy, vec![17, 18, 19, 20]);
+    assert_eq!(ok, 16);
+    assert_eq!(tlm(&topo, "cmd_disp.REFUSED"), Value::U32(4));
+}

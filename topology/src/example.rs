@@ -243,7 +243,7 @@ kernel::topology! {
             rg: RateGroups = 0x0104_0000 {},
             health: Health = 0x0105_0000 { Ping[0] => doubler.ping_in[0] },
             framer: Framer = 0x0106_0000 { Frame[0] -> ground.on_frame[0] },
-            deframer: Deframer = 0x0107_0000 { Command[0] => cmd_disp.cmd_in[0] },
+            deframer: Deframer = 0x0107_0000 { Command[0] -> cmd_disp.on_command[0] },
             ground: Ground = 0x0108_0000 {},
         }
         services {

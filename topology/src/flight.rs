@@ -99,14 +99,14 @@ kernel::topology! {
                 Status[0] -> framer.on_response[0],
                 Status[1] -> seq.on_status[0],
             },
-            seq: Sequencer = 0x0101_0000 { Command[0] => cmd_disp.cmd_in[1] },
+            seq: Sequencer = 0x0101_0000 { Command[0] -> cmd_disp.on_command[1] },
             evlog: EventLog = 0x0102_0000 { Event[0] -> framer.on_event[0] },
             tlm_chan: TlmChan = 0x0103_0000 { Packet[0] -> framer.on_tlm[0] },
             prm_db: ParamDb = 0x0104_0000 {},
             rg: RateGroups = 0x0105_0000 {},
             health: Health = 0x0106_0000 { Ping[0] => teleop.ping_in[0] },
             framer: Framer = 0x0107_0000 { Frame[0] -> downlink.on_frame[0] },
-            deframer: Deframer = 0x0108_0000 { Command[0] => cmd_disp.cmd_in[0] },
+            deframer: Deframer = 0x0108_0000 { Command[0] -> cmd_disp.on_command[0] },
             downlink: Downlink = 0x0109_0000 {},
         }
         services {

@@ -77,6 +77,22 @@ impl Dispatcher {
     }
 }
 
+impl Dispatcher {
+    /// Sync input port: a command arriving on port `port` (0: the ground, 1: the
+    /// sequencer, ...). Queued for dispatch; if the queue is full the sender gets BUSY on
+    /// its status port at once, and the refusal is counted and reported.
+    pub fn on_command(&mut self, ctx: &mut Ctx<'_, Self>, port: PortNum, cmd: &CommandPacket) {
+        if !self.cmd_in.push((port, cmd.clone())) {
+            let r = CmdResponse {
+                opcode: cmd.opcode,
+                seq: cmd.seq,
+                status: CmdStatus::Busy,
+            };
+            ctx.send(DispatcherOut::Status(port, r));
+        }
+    }
+}
+
 impl Component for Dispatcher {
     const KIND: ComponentKind = ComponentKind::Queued;
     type Out = DispatcherOut;
