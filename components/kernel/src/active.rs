@@ -62,6 +62,7 @@ where
         heapless::Vec<u8, { crate::packet::MAX_CMD_ARGS }>,
     ),
     Param(Time, C::Param),
+    ClearThrottles,
     Barrier(u64),
     Stop,
 }
@@ -278,6 +279,7 @@ fn worker<C: ActiveComponent>(
                         d.async_queue = d.async_queue.saturating_add(1);
                     }
                 }
+                Work::ClearThrottles => ctx.clear_throttles(),
                 Work::Barrier(k) => barrier = Some(k),
                 Work::Stop => return,
             }
@@ -376,6 +378,10 @@ where
         } else {
             CmdReply::Done(CmdStatus::Busy)
         }
+    }
+
+    fn throttles_cleared(&mut self, _ctx: &mut Ctx<'_, Self>) {
+        let _ = self.send(Work::ClearThrottles);
     }
 
     fn set_param(&mut self, ctx: &mut Ctx<'_, Self>, p: C::Param) -> Result<(), CmdStatus> {

@@ -93,6 +93,10 @@ pub trait Component: Sized {
         CmdReply::Done(CmdStatus::InvalidOpcode)
     }
 
+    /// Called after `EVENT_THROTTLE_CLEAR` cleared this instance's throttles (a proxy
+    /// passes it on to where its events are really emitted).
+    fn throttles_cleared(&mut self, _ctx: &mut Ctx<'_, Self>) {}
+
     /// Applies a parameter value that is already known to be within its declared range.
     /// Return an error to refuse it (e.g. inconsistent with another parameter).
     fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, _p: Self::Param) -> Result<(), CmdStatus> {
@@ -241,6 +245,7 @@ pub fn run_command<C: Component>(
         None => CmdReply::Done(CmdStatus::InvalidOpcode),
         Some(THROTTLE_CLEAR) if args.is_empty() => {
             ctx.clear_throttles();
+            c.throttles_cleared(ctx);
             CmdReply::Done(CmdStatus::Ok)
         }
         Some(THROTTLE_CLEAR) => CmdReply::Done(CmdStatus::FormatError),

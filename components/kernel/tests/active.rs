@@ -32,6 +32,8 @@ kernel::events! {
     pub enum WorkerEvent {
         /// The gain changed (emitted on the worker's thread).
         GainSet = 0x00 { gain: u32 } ActivityHi "gain set to {}",
+        /// A message was handled (throttled).
+        Handled = 0x01 { n: u32 } Diagnostic "handled {}" throttle 2,
     }
 }
 
@@ -92,6 +94,7 @@ impl ActiveComponent for Worker {
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
         self.handled += 1;
+        ctx.event(WorkerEvent::Handled { n: self.handled });
         let off_main = std::thread::current().id() != self.main;
         ctx.send(WorkerOut::Product(
             0,
@@ -301,4 +304,16 @@ fn a_full_channel_refuses_work_and_counts_it() {
     // And the deployment goes on.
     let mut clock = SimClock::new();
     run(&mut t, &mut clock, 10);
+}
+
+#[test]
+fn throttle_clear_reaches_the_components_thread() {
+    let mut t = deployment(true);
+    let mut clock = SimClock::new();
+    run(&mut t, &mut clock, 20);
+    let diag = |t: &WithActive| t.evlog.comp.counts()[kernel::Severity::Diagnostic as usize];
+    assert_eq!(diag(&t), 2, "throttled at 2");
+    t.command(0, CommandPacket::new(0x2000 + 0x0FFF, 7, &[]).unwrap());
+    run(&mut t, &mut clock, 20);
+    assert_eq!(diag(&t), 4, "two more after the clear");
 }
