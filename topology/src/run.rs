@@ -44,6 +44,8 @@ pub struct Options {
     pub realtime: bool,
     /// Let the controller apply the registration's correction.
     pub correction: bool,
+    /// Registration's stiffness compensation (eq. 1 of the paper).
+    pub compensation: bool,
     /// Registration's correction speed (deg/s); default: the scenario's
     /// `driver.oracle_correction.vel_max_deg_s` if it has one, else Table I's 0.05.
     pub vel_max_deg_s: Option<f64>,
@@ -63,6 +65,7 @@ impl Options {
             csv_rate_hz: 100.0,
             realtime: false,
             correction: true,
+            compensation: true,
             vel_max_deg_s: None,
             link_lead_s: 0.2,
             segment_s: 0.02,
@@ -163,6 +166,8 @@ struct Stats {
     force_n: u64,
     /// |true alpha| at each 10 ms, for the last-10-s maximum.
     alpha_abs: Vec<f32>,
+    /// Sum, sum of squares and count of the estimate at each 10 ms once it exists.
+    est: (f64, f64, u64),
 }
 
 /// A closed-loop run of the flight deployment on the simulator.
@@ -181,6 +186,7 @@ pub struct FlightRun {
     mode_slot: usize,
     ferr_slot: usize,
     desired_slot: usize,
+    alpha_slot: usize,
 }
 
 fn slot_index(name: &str) -> Result<usize, String> {
@@ -227,12 +233,13 @@ pub fn startup_sequence(sc: &Scenario, o: &Options) -> String {
     format!(
         "# start-up: generated from the scenario\n\
          R0 reg.VEL_MAX_DEG_S_PRM_SET {vel}\n\
+         R0 reg.COMPENSATION_PRM_SET {}\n\
          R0 arm.ENABLE\n\
          R0.05 ft.TARE\n\
          R0 ctrl.SET_FORCE_PROFILE {} {amp} {period}\n\
          R0 ctrl.SET_CORRECTION {}\n\
          R0 ctrl.START_CUT 0 0\n",
-        f.mean_n, o.correction
+        o.compensation, f.mean_n, o.correction
     )
 }
 
@@ -316,6 +323,7 @@ impl FlightRun {
             mode_slot: slot_index("ctrl.MODE")?,
             ferr_slot: slot_index("ctrl.FORCE_ERROR")?,
             desired_slot: slot_index("ctrl.DESIRED_FORCE")?,
+            alpha_slot: slot_index("reg.ALPHA_E_DEG")?,
         })
     }
 
@@ -352,6 +360,12 @@ impl FlightRun {
     fn record(&mut self, us: u64) {
         let truth = self.topo.sim.comp.sim().truth();
         self.stats.alpha_abs.push(truth.alpha_deg.abs() as f32);
+        if let Some(a) = self.slot(self.alpha_slot) {
+            let a = a.as_f64();
+            self.stats.est.0 += a;
+            self.stats.est.1 += a * a;
+            self.stats.est.2 += 1;
+        }
         let cutting = self.slot(self.mode_slot) == Some(Value::U8(controller::Mode::Cutting as u8));
         if cutting {
             if let (Some(e), Some(d)) = (self.slot(self.ferr_slot), self.slot(self.desired_slot)) {
@@ -471,6 +485,9 @@ impl FlightRun {
         let est = self.topo.reg.comp.last_estimate();
         let alpha = self.tlm("reg.ALPHA_E_DEG").map(|v| v.as_f64());
         let wall = self.wall_s.max(1e-9);
+        let (sum, sq, n) = self.stats.est;
+        let mean = if n > 0 { Some(sum / n as f64) } else { None };
+        let std = mean.map(|m| (sq / n as f64 - m * m).max(0.0).sqrt());
         json!({
             "scenario": self.scenario.run.name,
             "seed": self.scenario.run.seed,
@@ -478,7 +495,10 @@ impl FlightRun {
             "wall_seconds": self.wall_s,
             "real_time_factor": sim_s / wall,
             "correction": self.options.correction,
+            "compensation": self.options.compensation,
             "final_alpha_e_deg": alpha,
+            "alpha_e_mean_deg": mean,
+            "alpha_e_std_deg": std,
             "final_alpha_sigma_deg": est.map(|e| e.alpha_sigma_rad.to_degrees()),
             "final_beta_e_deg": est.and_then(|e| e.beta_rad).map(f64::to_degrees),
             "normal_observable": est.map(|e| e.observability == registration::Observability::Full),

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
-//!        [--realtime] [--no-correction] [--vel-max-deg-s V] [--human]
+//!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
 //! flight dictionary
 //! ```
 //!
@@ -14,7 +14,7 @@ use topology::run::{Options, run};
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--vel-max-deg-s V] [--human]\n       flight dictionary"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary"
     );
     std::process::exit(2)
 }
@@ -66,6 +66,7 @@ fn main() {
             }
             "--realtime" => opts.realtime = true,
             "--no-correction" => opts.correction = false,
+            "--no-compensation" => opts.compensation = false,
             "--human" => human = true,
             "-h" | "--help" => usage(),
             other => {
