@@ -540,6 +540,11 @@ impl Sim {
         self.sensor.latest()
     }
 
+    /// Whether the cutter has dug into the plate (cheap: no truth derived).
+    pub fn dig_in(&self) -> bool {
+        self.raw.contact.dig_in
+    }
+
     /// Ground truth after the latest step (derived on demand: call it once per tick).
     pub fn truth(&self) -> Truth {
         let r = &self.raw;

@@ -64,6 +64,9 @@ kernel::telemetry! {
     }
 }
 
+/// Truth telemetry is written on every this many steps (10: 100 Hz at the 1 kHz cycle).
+pub const TRUTH_EVERY: u64 = 10;
+
 /// Output ports of the simulator component.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SimOut {
@@ -179,25 +182,31 @@ impl Component for SimComponent {
         }
         self.last_ft = ft;
         self.last_fb = fb;
-        let truth = self.sim.truth();
-        if truth.dig_in && !self.dug_in {
-            ctx.event(SimEvent::DigIn { t_s: truth.t_s });
+        let dig_in = self.sim.dig_in();
+        if dig_in && !self.dug_in {
+            ctx.event(SimEvent::DigIn {
+                t_s: self.sim.time_s(),
+            });
         }
-        self.dug_in = truth.dig_in;
+        self.dug_in = dig_in;
         ctx.send(SimOut::Feedback(0, fb));
         ctx.send(SimOut::Ft(0, ft));
-        ctx.send(SimOut::DigIn(0, truth.dig_in));
-        ctx.tlm(SimTlm::TrueAlphaDeg(truth.alpha_deg));
-        ctx.tlm(SimTlm::TrueBetaDeg(truth.beta_deg));
-        ctx.tlm(SimTlm::TrueNormalN(truth.normal_force_n));
-        ctx.tlm(SimTlm::TrueFrictionN(truth.friction_force_n));
-        ctx.tlm(SimTlm::PenetrationMm(truth.penetration_m * 1e3));
-        ctx.tlm(SimTlm::KLocal(truth.k_local_n_per_m));
-        ctx.tlm(SimTlm::InContact(u8::from(truth.in_contact)));
-        ctx.tlm(SimTlm::DugIn(u8::from(truth.dig_in)));
-        ctx.tlm(SimTlm::TrueTipX(truth.tip.p.x));
-        ctx.tlm(SimTlm::TrueTipY(truth.tip.p.y));
-        ctx.tlm(SimTlm::TrueTipZ(truth.tip.p.z));
+        ctx.send(SimOut::DigIn(0, dig_in));
+        // Truth as telemetry at 100 Hz (the fastest anything reads it), on every 10th step.
+        if self.sim.steps() % TRUTH_EVERY == 1 % TRUTH_EVERY {
+            let truth = self.sim.truth();
+            ctx.tlm(SimTlm::TrueAlphaDeg(truth.alpha_deg));
+            ctx.tlm(SimTlm::TrueBetaDeg(truth.beta_deg));
+            ctx.tlm(SimTlm::TrueNormalN(truth.normal_force_n));
+            ctx.tlm(SimTlm::TrueFrictionN(truth.friction_force_n));
+            ctx.tlm(SimTlm::PenetrationMm(truth.penetration_m * 1e3));
+            ctx.tlm(SimTlm::KLocal(truth.k_local_n_per_m));
+            ctx.tlm(SimTlm::InContact(u8::from(truth.in_contact)));
+            ctx.tlm(SimTlm::DugIn(u8::from(truth.dig_in)));
+            ctx.tlm(SimTlm::TrueTipX(truth.tip.p.x));
+            ctx.tlm(SimTlm::TrueTipY(truth.tip.p.y));
+            ctx.tlm(SimTlm::TrueTipZ(truth.tip.p.z));
+        }
         ctx.tlm(SimTlm::Refused(self.refused));
     }
 
