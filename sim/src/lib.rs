@@ -15,6 +15,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod driver;
+pub mod hardware;
 pub use wam::{ik, kinematics};
 pub mod noise;
 pub mod plate;

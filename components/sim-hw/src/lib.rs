@@ -2,12 +2,14 @@
 //! sensor. Joint commands in; encoder feedback, raw JR3 counts and the dig-in report out;
 //! stepped once per 1 kHz cycle of simulated time. The physics stays the plain library
 //! ([`Sim`]); this wrapper only moves port data and reports truth as telemetry. Faults can
-//! be injected by command, so the flight side's fault handling can be exercised.
+//! be injected by command, so the flight side's fault handling can be exercised. All of
+//! its hardware-side work goes through [`wam::ArmHardware`], the narrow trait a real
+//! WAM/JR3 driver implements too.
 
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
 use kernel::{CmdStatus, Component, ComponentKind, NoParams};
-use sim::{JointCommand, Scenario, ScenarioError, Sim};
-use wam::{FtCounts, JointCmd, JointFeedback};
+use sim::{Scenario, ScenarioError, Sim};
+use wam::{ArmHardware, FtCounts, JointCmd, JointFeedback};
 
 kernel::commands! {
     /// Commands of the simulator component (test-bed controls, not flight commands).
@@ -81,7 +83,7 @@ pub enum SimOut {
 /// The simulator component.
 pub struct SimComponent {
     sim: Box<Sim>,
-    cmd: JointCommand,
+    cmd: JointCmd,
     refused: u32,
     fault: u8,
     fault_until_s: f64,
@@ -95,7 +97,7 @@ impl SimComponent {
     pub fn new(scenario: &Scenario) -> Result<Self, ScenarioError> {
         let sim = Box::new(Sim::new(scenario)?);
         let q = *sim.start_q();
-        let cmd = JointCommand { q, qd: [0.0; 7] };
+        let cmd = JointCmd { q, qd: [0.0; 7] };
         let fb = JointFeedback {
             q,
             qd: [0.0; 7],
@@ -125,7 +127,7 @@ impl SimComponent {
 
     /// Input port: the arm driver's servo set-points for the next step.
     pub fn on_joint_cmd(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, c: &JointCmd) {
-        self.cmd = JointCommand { q: c.q, qd: c.qd };
+        self.cmd = *c;
     }
 
     fn fault_active(&self, kind: u8) -> bool {
@@ -142,32 +144,15 @@ impl Component for SimComponent {
     type Param = NoParams;
 
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
-        if let Err(e) = self.sim.step(&self.cmd) {
-            // Not integrated: the sim holds its previous set-points.
+        // Everything at the hardware boundary goes through the narrow trait.
+        if let Err(refusal) = ArmHardware::cycle(&mut *self.sim, &self.cmd) {
             self.refused = self.refused.saturating_add(1);
-            let reason = match e {
-                sim::SimError::NonFinite { .. } => 1,
-                sim::SimError::PositionOutOfRange { .. } => 2,
-                sim::SimError::VelocityOutOfRange { .. } => 3,
-            };
-            ctx.event(SimEvent::CommandRefused { reason });
-            let _ = self.sim.step(&JointCommand {
-                q: self.sim.command().q,
-                qd: [0.0; 7],
+            ctx.event(SimEvent::CommandRefused {
+                reason: refusal.code(),
             });
         }
-        let js = self.sim.joint_state();
-        let mut fb = JointFeedback {
-            q: js.q,
-            qd: js.qd,
-            seq: js.seq,
-        };
-        let raw = self.sim.ft_raw();
-        let mut ft = FtCounts {
-            counts: raw.counts.map(f64::from),
-            saturated: raw.saturated,
-            seq: raw.seq,
-        };
+        let mut fb = ArmHardware::feedback(&*self.sim);
+        let mut ft = ArmHardware::ft_counts(&*self.sim);
         if self.fault_active(1) {
             ft.counts[2] = f64::NAN;
         }
@@ -182,7 +167,7 @@ impl Component for SimComponent {
         }
         self.last_ft = ft;
         self.last_fb = fb;
-        let dig_in = self.sim.dig_in();
+        let dig_in = ArmHardware::dig_in(&*self.sim);
         if dig_in && !self.dug_in {
             ctx.event(SimEvent::DigIn {
                 t_s: self.sim.time_s(),

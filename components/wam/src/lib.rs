@@ -12,11 +12,13 @@
 // Index loops over the 7 joints and 6 channels read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod hw;
 pub mod ik;
 pub mod jr3;
 pub mod kinematics;
 pub mod ports;
 
+pub use hw::{ArmHardware, Refusal};
 pub use jr3::{Jr3Scaling, ToolMass};
 pub use kinematics::{Pose, WamModel};
 pub use ports::*;
