@@ -34,7 +34,9 @@ fn main() {
         clock.step(Example::BASE_PERIOD_US);
         if k == ticks / 2 && !sent_cmd {
             // The ground resets the counter: a Reset command, framed as on the link.
-            let cmd = CommandPacket::new(0x1000, 1, &[]).unwrap_or_else(|| unreachable!());
+            let Some(cmd) = CommandPacket::new(0x1000, 1, &[]) else {
+                continue;
+            };
             let pkt = Packet::new(0, clock.now(), Body::Command(cmd));
             let mut buf = [0u8; 512];
             if let Ok(n) = pkt.encode(&mut buf) {
