@@ -215,48 +215,35 @@ impl<C: Component> Harness<C> {
 
     /// The output-port messages, in the order sent.
     pub fn sent(&self) -> Vec<&C::Out> {
-        self.history
-            .iter()
-            .filter_map(|r| {
-                if let Record::Sent(o) = r {
-                    Some(o)
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.pick(|r| match r {
+            Record::Sent(x) => Some(x),
+            _ => None,
+        })
     }
 
     /// Takes the output-port messages out of the history.
     pub fn take_sent(&mut self) -> Vec<C::Out> {
-        let (sent, rest): (Vec<_>, Vec<_>) = self
-            .history
-            .drain(..)
-            .partition(|r| matches!(r, Record::Sent(_)));
-        self.history = rest;
-        sent.into_iter()
-            .filter_map(|r| {
-                if let Record::Sent(o) = r {
-                    Some(o)
-                } else {
-                    None
-                }
-            })
-            .collect()
+        let mut sent = Vec::new();
+        for r in std::mem::take(&mut self.history) {
+            match r {
+                Record::Sent(o) => sent.push(o),
+                other => self.history.push(other),
+            }
+        }
+        sent
+    }
+
+    /// The entries of one kind of record, in order.
+    fn pick<'a, T>(&'a self, f: impl Fn(&'a Record<C::Out>) -> Option<&'a T>) -> Vec<&'a T> {
+        self.history.iter().filter_map(f).collect()
     }
 
     /// The events, in order.
     pub fn events(&self) -> Vec<&EventRecord> {
-        self.history
-            .iter()
-            .filter_map(|r| {
-                if let Record::Event(e) = r {
-                    Some(e)
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.pick(|r| match r {
+            Record::Event(x) => Some(x),
+            _ => None,
+        })
     }
 
     /// The name of an event of this component.
@@ -336,30 +323,18 @@ impl<C: Component> Harness<C> {
 
     /// The command responses, in order.
     pub fn responses(&self) -> Vec<&CmdResponse> {
-        self.history
-            .iter()
-            .filter_map(|r| {
-                if let Record::Response(x) = r {
-                    Some(x)
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.pick(|r| match r {
+            Record::Response(x) => Some(x),
+            _ => None,
+        })
     }
 
     /// The accepted parameter values, in order.
     pub fn param_updates(&self) -> Vec<&ParamUpdate> {
-        self.history
-            .iter()
-            .filter_map(|r| {
-                if let Record::Param(x) = r {
-                    Some(x)
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.pick(|r| match r {
+            Record::Param(x) => Some(x),
+            _ => None,
+        })
     }
 
     /// An event of this component as text, its format string filled in.

@@ -82,7 +82,7 @@ impl Dispatcher {
     /// sequencer, ...). Queued for dispatch; if the queue is full the sender gets BUSY on
     /// its status port at once, and the refusal is counted and reported.
     pub fn on_command(&mut self, ctx: &mut Ctx<'_, Self>, port: PortNum, cmd: &CommandPacket) {
-        if !self.cmd_in.push((port, cmd.clone())) {
+        if !DispatchService::accept(self, port, cmd.clone()) {
             let r = CmdResponse {
                 opcode: cmd.opcode,
                 seq: cmd.seq,
