@@ -22,13 +22,19 @@ use std::time::Duration;
 
 // ------------------------------------------------------------- a minimal deployment
 
-/// Output ports of the source.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum SrcOut {
-    /// To a sync input.
-    Sync(PortNum, u64),
-    /// To an async input.
-    Queued(PortNum, u64),
+kernel::ports! {
+    impl Src {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the source.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs SrcOut {
+            /// To a sync input.
+            Sync: u64 [1],
+            /// To an async input.
+            Queued: u64 [1],
+        }
+    }
 }
 
 kernel::events! {
@@ -87,9 +93,24 @@ impl Dst {
     }
 }
 
+kernel::ports! {
+    impl Dst {
+        sched [schedule],
+        inputs {
+            /// Sync input.
+            sync on_value: u64 [1],
+            /// Async input.
+            async input: u64 [1] depth(16),
+        }
+        /// Output ports of the destination (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs DstOut {}
+    }
+}
+
 impl Component for Dst {
     const KIND: ComponentKind = ComponentKind::Queued;
-    type Out = NoOut;
+    type Out = DstOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -127,9 +148,26 @@ impl Null {
     }
 }
 
+kernel::ports! {
+    impl Null {
+        sched [],
+        inputs {
+            /// Events.
+            sync on_event: EventRecord [1],
+            /// Responses.
+            sync on_response: kernel::bus::CmdResponse [1],
+            /// Telemetry.
+            sync on_tlm: TlmPacket [1],
+        }
+        /// Output ports of the sink (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs NullOut {}
+    }
+}
+
 impl Component for Null {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = NoOut;
+    type Out = NullOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -158,21 +196,22 @@ kernel::topology! {
         }
         rate_groups(base_period_us = 1000) {
             1: [src, dst],
+            1000: [cmd_disp, evlog, tlm_chan, prm_db],
         }
     }
 }
 
 fn pair() -> Box<Pair> {
-    let mut p = Box::new(Pair::new(
-        Src::default(),
-        Dst::default(),
-        Null::default(),
-        Dispatcher::new(),
-        EventLog::new(),
-        TlmChan::new(),
-        ParamDb::new(),
-        RateGroups::new(),
-    ));
+    let mut p = Box::new(Pair::new(PairParts {
+        src: Src::default(),
+        dst: Dst::default(),
+        null: Null::default(),
+        cmd_disp: Dispatcher::new(),
+        evlog: EventLog::new(),
+        tlm_chan: TlmChan::new(),
+        prm_db: ParamDb::new(),
+        rg: RateGroups::new(),
+    }));
     p.start();
     p
 }
@@ -342,7 +381,7 @@ impl Component for Eight {
 fn telemetry(c: &mut Criterion) {
     let mut g = c.benchmark_group("telemetry");
     g.bench_function("one channel write", |b| {
-        let mut slot: Slot<Eight, 8, 0> = Slot::new(Eight, 0x1000);
+        let mut slot: Slot<Eight> = Slot::new(Eight, 0x1000);
         let mut bus = Bus::new();
         b.iter(|| {
             let (_, mut ctx) = slot.split(&mut bus);
@@ -350,7 +389,7 @@ fn telemetry(c: &mut Criterion) {
         });
     });
     g.bench_function("8 channel writes + packing into a packet", |b| {
-        let mut slot: Slot<Eight, 8, 0> = Slot::new(Eight, 0x1000);
+        let mut slot: Slot<Eight> = Slot::new(Eight, 0x1000);
         let mut bus = Bus::new();
         let mut chan = TlmChan::new();
         let mut out: Outbox<TlmChanOut> = Outbox::new();

@@ -323,6 +323,41 @@ fn worker<C: ActiveComponent>(
     }
 }
 
+/// How many port numbers an active component's `input` has.
+pub const INPUT_PORTS: usize = 4;
+
+/// An active component's ports: its own outputs (re-emitted by the proxy), and the two
+/// async inputs through which messages and health pings reach its thread.
+impl<C: ActiveComponent + crate::ports::Ports> crate::ports::Ports for Active<C>
+where
+    C::Out: Send,
+    C::Cmd: Send,
+    C::Param: Send,
+{
+    const SCHED: &'static [&'static str] = &["schedule"];
+    const INPUTS: &'static [crate::ports::InputDef] = &[
+        crate::ports::InputDef {
+            name: "input",
+            kind: crate::ports::InputKind::Async,
+            ty: "ActiveComponent::Msg",
+            size: INPUT_PORTS,
+            sources: crate::ports::Sources::Optional,
+            depth: INBOX,
+            doc: "Messages for the component's thread.",
+        },
+        crate::ports::InputDef {
+            name: "ping_in",
+            kind: crate::ports::InputKind::Async,
+            ty: "u32",
+            size: 1,
+            sources: crate::ports::Sources::Optional,
+            depth: INBOX,
+            doc: "Health pings for the component's thread.",
+        },
+    ];
+    const OUTPUTS: &'static [crate::ports::OutputDef] = C::OUTPUTS;
+}
+
 impl<C: ActiveComponent> Component for Active<C>
 where
     C::Out: Send,

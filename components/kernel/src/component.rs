@@ -314,32 +314,33 @@ pub fn apply_param<C: Component>(
 pub type AsyncPort<T, const N: usize> = Queue<(PortNum, T), N>;
 
 /// The storage of one instance in a topology: the component, its outbox, its telemetry
-/// slots and its event throttle counters (`NT` channels, `NE` events).
-pub struct Slot<C: Component, const NT: usize, const NE: usize> {
+/// slots and its event throttle counters (sized by the component's own declarations, so a
+/// generic component needs no const-generic arithmetic).
+pub struct Slot<C: Component> {
     /// The component.
     pub comp: C,
     /// Messages sent and not yet routed.
     pub out: Outbox<C::Out>,
     /// The latest value of each channel.
-    pub tlm: [TlmSlot; NT],
+    pub tlm: <C::Tlm as ChannelSet>::Slots,
     /// How many times each event was emitted since its throttle was cleared.
-    pub throttle: [u16; NE],
+    pub throttle: <C::Event as EventSet>::Throttles,
     /// The instance's base id.
     pub base: u32,
 }
 
-impl<C: Component, const NT: usize, const NE: usize> Slot<C, NT, NE> {
+impl<C: Component> Slot<C> {
     /// Stores `comp` as the instance with base id `base`.
     pub fn new(comp: C, base: u32) -> Self {
-        let mut tlm = [TlmSlot::new(0); NT];
-        for (slot, def) in tlm.iter_mut().zip(C::Tlm::DEFS) {
+        let mut tlm = <C::Tlm as ChannelSet>::SLOTS;
+        for (slot, def) in tlm.as_mut().iter_mut().zip(C::Tlm::DEFS) {
             slot.id = base + def.local;
         }
         Self {
             comp,
             out: Outbox::new(),
             tlm,
-            throttle: [0; NE],
+            throttle: <C::Event as EventSet>::THROTTLES,
             base,
         }
     }
@@ -353,6 +354,16 @@ impl<C: Component, const NT: usize, const NE: usize> Slot<C, NT, NE> {
             throttle,
             base,
         } = self;
-        (comp, Ctx::new(*base, out, tlm, throttle, bus))
+        (comp, Ctx::new(*base, out, tlm.as_mut(), throttle.as_mut(), bus))
+    }
+
+    /// This instance's telemetry slots.
+    pub fn telemetry(&self) -> &[TlmSlot] {
+        self.tlm.as_ref()
+    }
+
+    /// This instance's telemetry slots, mutable (for the telemetry service's packing).
+    pub fn telemetry_mut(&mut self) -> &mut [TlmSlot] {
+        self.tlm.as_mut()
     }
 }

@@ -2,6 +2,7 @@
 //! parameters) and the traits the declaration macros implement. The descriptors are
 //! `'static` data: the dictionary and the harness read them; nothing is registered at run time.
 
+use crate::bus::TlmSlot;
 use crate::value::{Value, ValueType};
 use serde::{Deserialize, Serialize};
 
@@ -187,6 +188,11 @@ pub trait CommandSet: Sized {
 pub trait EventSet {
     /// The events' descriptors.
     const DEFS: &'static [EventDef];
+    /// One instance's throttle counters: `[u16; N]` for `N` events (sized by the macro, so
+    /// that generic components need no const-generic arithmetic).
+    type Throttles: Copy + AsRef<[u16]> + AsMut<[u16]>;
+    /// Throttle counters at zero.
+    const THROTTLES: Self::Throttles;
     /// The index of this event in `DEFS`.
     fn index(&self) -> usize;
     /// The event's arguments as values, in order.
@@ -197,6 +203,10 @@ pub trait EventSet {
 pub trait ChannelSet {
     /// The channels' descriptors.
     const DEFS: &'static [ChannelDef];
+    /// One instance's telemetry slots: `[TlmSlot; N]` for `N` channels.
+    type Slots: Copy + AsRef<[TlmSlot]> + AsMut<[TlmSlot]>;
+    /// Empty slots (ids are filled in when the instance is stored).
+    const SLOTS: Self::Slots;
     /// The index of this channel in `DEFS`.
     fn index(&self) -> usize;
     /// The value written.
@@ -256,6 +266,8 @@ impl CommandSet for NoCommands {
 
 impl EventSet for NoEvents {
     const DEFS: &'static [EventDef] = &[];
+    type Throttles = [u16; 0];
+    const THROTTLES: [u16; 0] = [];
     fn index(&self) -> usize {
         match *self {}
     }
@@ -266,6 +278,8 @@ impl EventSet for NoEvents {
 
 impl ChannelSet for NoChannels {
     const DEFS: &'static [ChannelDef] = &[];
+    type Slots = [TlmSlot; 0];
+    const SLOTS: [TlmSlot; 0] = [];
     fn index(&self) -> usize {
         match *self {}
     }

@@ -23,6 +23,7 @@ pub mod docs;
 pub mod harness;
 mod macros;
 pub mod packet;
+pub mod ports;
 pub mod queue;
 pub mod svc;
 pub mod time;
@@ -35,6 +36,8 @@ pub use defs::{
     ArgDef, ChannelDef, ChannelSet, CmdStatus, CommandDef, CommandSet, EventDef, EventSet,
     NoChannels, NoCommands, NoEvents, NoParams, ParamDef, ParamSet, Severity,
 };
+pub use kernel_macros::topology;
+pub use ports::Ports;
 pub use queue::Queue;
 pub use time::{Clock, SimClock, Time, TimeBase};
 pub use value::{Scalar, Value, ValueType};

@@ -117,6 +117,8 @@ macro_rules! events {
         }
 
         impl $crate::EventSet for $name {
+            type Throttles = [u16; $crate::__count!($($variant)+)];
+            const THROTTLES: Self::Throttles = [0; $crate::__count!($($variant)+)];
             const DEFS: &'static [$crate::EventDef] = &[
                 $($crate::EventDef {
                     local: $id,
@@ -188,6 +190,8 @@ macro_rules! telemetry {
         }
 
         impl $crate::ChannelSet for $name {
+            type Slots = [$crate::TlmSlot; $crate::__count!($($variant)+)];
+            const SLOTS: Self::Slots = [$crate::TlmSlot::new(0); $crate::__count!($($variant)+)];
             const DEFS: &'static [$crate::ChannelDef] = &[
                 $($crate::ChannelDef {
                     local: $id,
@@ -298,5 +302,218 @@ macro_rules! __flag {
 macro_rules! __first {
     ($a:literal $($rest:literal)*) => {
         $a
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __count {
+    () => { 0usize };
+    ($head:ident $($rest:ident)*) => { 1usize + $crate::__count!($($rest)*) };
+}
+
+/// Declares a component's ports, once: its rate-group entry points, its input ports
+/// (kind, type, array size; sources and queue depth), and its output ports (type, array
+/// size), generating the output enum and the [`Ports`](crate::ports::Ports) descriptors the
+/// topology checks the wiring against. Each input's declaration is checked against the
+/// component: a sync or guarded input must be a method
+/// `fn NAME(&mut self, &mut Ctx<'_, Self>, PortNum, &TYPE)`, an async input a field
+/// `NAME: AsyncPort<TYPE, DEPTH>`; a mismatch does not compile.
+///
+/// Inputs: `KIND NAME: TYPE [SIZE] FLAGS`, with KIND `sync`, `guarded` or `async`, and
+/// flags `optional` (a port number may stay unconnected), `many` (any number of
+/// sources), `depth(N)` (async inputs, first flag: the queue's depth). Without a flag, each
+/// port number needs exactly one connection. `sched [...]` lists the entry points a rate
+/// group may run (`schedule`, and any phase method `fn(&mut self, &mut Ctx<'_, Self>)`).
+///
+/// ```
+/// use kernel::{Component, ComponentKind, Ctx, NoChannels, NoCommands, NoEvents, NoParams, PortNum};
+/// use kernel::component::AsyncPort;
+/// pub struct Toy { pub pings: AsyncPort<u32, 4> }
+/// impl Toy {
+///     pub fn on_value(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, _v: &f64) {}
+/// }
+/// kernel::ports! {
+///     impl Toy {
+///         sched [schedule],
+///         inputs {
+///             /// A value to use.
+///             sync on_value: f64 [2] optional,
+///             /// Health pings.
+///             async pings: u32 [1] depth(4),
+///         }
+///         /// Output ports of the toy.
+///         #[derive(Clone, Copy, Debug, PartialEq)]
+///         outputs ToyOut {
+///             /// The result.
+///             Result: f64 [1],
+///         }
+///     }
+/// }
+/// impl Component for Toy {
+///     const KIND: ComponentKind = ComponentKind::Queued;
+///     type Out = ToyOut;
+///     type Cmd = NoCommands;
+///     type Event = NoEvents;
+///     type Tlm = NoChannels;
+///     type Param = NoParams;
+/// }
+/// use kernel::ports::Ports;
+/// assert_eq!(Toy::INPUTS[0].size, 2);
+/// assert_eq!(Toy::INPUTS[1].depth, 4);
+/// assert_eq!(Toy::OUTPUTS[0].name, "Result");
+/// ```
+#[macro_export]
+macro_rules! ports {
+    (
+        impl $([$($gen:tt)*])? $comp:ty {
+            sched [$($sched:ident),* $(,)?],
+            inputs {
+                $(
+                    $(#[doc = $idoc:literal])*
+                    $ikind:ident $iname:ident : $ity:ty [$isize:literal] $($iflag:ident $(($ival:expr))?)*
+                ),* $(,)?
+            }
+            $(#[$ometa:meta])*
+            outputs $outname:ident {
+                $(
+                    $(#[doc = $odoc:literal])*
+                    $oname:ident : $oty:ty [$osize:literal]
+                ),* $(,)?
+            }
+        }
+    ) => {
+        $(#[$ometa])*
+        pub enum $outname {
+            $(
+                $(#[doc = $odoc])*
+                $oname($crate::PortNum, $oty),
+            )*
+        }
+
+        // Accessors named like the ports, through which the topology's generated routing
+        // reads a message (they work where the enum can only be named through a generic
+        // component's associated type).
+        #[allow(non_snake_case, dead_code)]
+        impl $outname {
+            $(
+                #[doc(hidden)]
+                #[inline(always)]
+                pub fn $oname(&self) -> ::core::option::Option<($crate::PortNum, &$oty)> {
+                    #[allow(unreachable_patterns)]
+                    match self {
+                        Self::$oname(n, v) => ::core::option::Option::Some((*n, v)),
+                        _ => ::core::option::Option::None,
+                    }
+                }
+            )*
+        }
+
+        impl<$($($gen)*)?> $crate::ports::Ports for $comp {
+            const SCHED: &'static [&'static str] = &[$(stringify!($sched)),*];
+            const INPUTS: &'static [$crate::ports::InputDef] = &[
+                $({
+                    #[allow(unused_mut)]
+                    let mut d = $crate::ports::InputDef::new(
+                        stringify!($iname),
+                        $crate::__input_kind!($ikind),
+                        stringify!($ity),
+                        $isize,
+                        concat!($($idoc),*),
+                    );
+                    $( $crate::__input_flag!(d, $iflag $(($ival))?); )*
+                    d
+                },)*
+            ];
+            const OUTPUTS: &'static [$crate::ports::OutputDef] = &[
+                $($crate::ports::OutputDef {
+                    name: stringify!($oname),
+                    ty: stringify!($oty),
+                    size: $osize,
+                    doc: concat!($($odoc),*),
+                },)*
+            ];
+        }
+
+        // The declarations match the component's handlers, queues and entry points.
+        const _: () = {
+            #[allow(dead_code, unused_variables, clippy::type_complexity)]
+            fn __check_ports<$($($gen)*)?>(c: &$comp) {
+                $( $crate::__sched_check!($comp, $sched); )*
+                $( $crate::__input_check!(c, $comp, $ikind $iname $ity; $($iflag $(($ival))?)*); )*
+            }
+        };
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __input_kind {
+    (sync) => {
+        $crate::ports::InputKind::Sync
+    };
+    (guarded) => {
+        $crate::ports::InputKind::Guarded
+    };
+    (async) => {
+        $crate::ports::InputKind::Async
+    };
+    ($other:ident) => {
+        compile_error!(concat!(
+            "ports: `",
+            stringify!($other),
+            "` is not an input kind (sync, guarded, async)"
+        ))
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __input_flag {
+    ($d:ident, optional) => {
+        $d.sources = $crate::ports::Sources::Optional
+    };
+    ($d:ident, many) => {
+        $d.sources = $crate::ports::Sources::Many
+    };
+    ($d:ident, depth($n:expr)) => {
+        $d.depth = $n
+    };
+    ($d:ident, $other:ident $(($v:expr))?) => {
+        compile_error!(concat!(
+            "ports: `",
+            stringify!($other),
+            "` is not an input flag (optional, many, depth(N))"
+        ))
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __input_check {
+    ($c:ident, $comp:ty, async $name:ident $ty:ty; depth($n:expr) $($rest:tt)*) => {
+        let _: &$crate::component::AsyncPort<$ty, $n> = &$c.$name;
+    };
+    ($c:ident, $comp:ty, async $name:ident $ty:ty; $($rest:tt)*) => {
+        compile_error!(concat!(
+            "ports: async input `",
+            stringify!($name),
+            "` needs `depth(N)` as its first flag"
+        ));
+    };
+    ($c:ident, $comp:ty, $kind:ident $name:ident $ty:ty; $($rest:tt)*) => {
+        let _: fn(&mut $comp, &mut $crate::Ctx<'_, $comp>, $crate::PortNum, &$ty) = <$comp>::$name;
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __sched_check {
+    ($comp:ty, schedule) => {
+        let _: fn(&mut $comp, &mut $crate::Ctx<'_, $comp>) =
+            <$comp as $crate::Component>::schedule;
+    };
+    ($comp:ty, $phase:ident) => {
+        let _: fn(&mut $comp, &mut $crate::Ctx<'_, $comp>) = <$comp>::$phase;
     };
 }

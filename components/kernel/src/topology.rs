@@ -5,15 +5,40 @@
 //!
 //! Routing semantics (the architecture invariants): a message sent on an output port is
 //! delivered right after the sending handler returns, in the order of the declaration; a
-//! handler is never re-entered; a routing loop is bounded by [`MAX_ROUTING_PASSES`].
+//! handler is never re-entered; a routing loop is bounded by [`MAX_ROUTING_PASSES`]; a
+//! `feedback` connection (to an earlier member of the schedule) is delivered at the start
+//! of the next cycle.
+//!
+//! This module holds the build-time checks the macro calls (`const fn`s whose failure is a
+//! compile error naming the instance and the port) and the deployment's descriptors.
 
 use crate::component::ComponentKind;
 use crate::defs::{
     ChannelDef, CommandDef, EventDef, INSTANCE_SPAN, LOCAL_ID_LIMIT, MAX_EVENT_ARGS, ParamDef,
 };
+use crate::ports::{ConnectionDef, InputDef, InputKind, OutputDef, RateGroupDef, Sources};
 
 /// The most routing passes after one handler before the rest waits for the next slot.
 pub const MAX_ROUTING_PASSES: usize = 16;
+
+/// How many messages a feedback connection holds from one cycle to the next (more are
+/// dropped and counted).
+pub const FEEDBACK_DEPTH: usize = 4;
+
+/// A whole deployment, as the dictionary lists it.
+#[derive(Clone, Copy, Debug)]
+pub struct DeploymentDef {
+    /// The deployment's name.
+    pub name: &'static str,
+    /// Its instances.
+    pub instances: &'static [InstanceDef],
+    /// Its connections.
+    pub connections: &'static [ConnectionDef],
+    /// Its rate groups, fastest first.
+    pub rate_groups: &'static [RateGroupDef],
+    /// The base period of the rate-group driver (us).
+    pub base_period_us: u64,
+}
 
 /// One instance of a deployment, as the dictionary lists it.
 #[derive(Clone, Copy, Debug)]
@@ -34,6 +59,12 @@ pub struct InstanceDef {
     pub channels: &'static [ChannelDef],
     /// Its parameters.
     pub params: &'static [ParamDef],
+    /// Its input ports.
+    pub inputs: &'static [InputDef],
+    /// Its output ports.
+    pub outputs: &'static [OutputDef],
+    /// Its rate-group entry points.
+    pub sched: &'static [&'static str],
 }
 
 /// Checks a deployment at compile time (the `topology!` macro calls it in a `const`):
@@ -120,393 +151,571 @@ const fn check_locals_cmd(cmds: &[CommandDef]) {
     }
 }
 
-/// Declares a deployment. See `ARCHITECTURE.md` and the example deployment in
-/// `topology/src/example.rs`.
-///
-/// A connection between ports of different types does not compile, and the error points
-/// at the connection (here `Ping[0]`, a `u32`, into a handler taking a `CmdResponse`):
-///
-/// ```compile_fail,E0308
-/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, health::Health,
-///     param_db::ParamDb, rate_group::RateGroups, tlm_chan::TlmChan, link::Framer};
-/// kernel::topology! {
-///     pub struct Bad {
-///         instances {
-///             health: Health = 0x1000 { Ping[0] -> framer.on_response[0] },
-///             framer: Framer = 0x2000 {},
-///             disp: Dispatcher = 0x3000 {},
-///             evlog: EventLog = 0x4000 {},
-///             tlm: TlmChan = 0x5000 {},
-///             prm: ParamDb = 0x6000 {},
-///             rg: RateGroups = 0x7000 {},
-///         }
-///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
-///         rate_groups(base_period_us = 1000) { 1: [health] }
-///     }
-/// }
-/// ```
-///
-/// Two instances with the same base id (so the same opcodes) stop the build too:
-///
-/// ```compile_fail,E0080
-/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, health::Health,
-///     param_db::ParamDb, rate_group::RateGroups, tlm_chan::TlmChan};
-/// kernel::topology! {
-///     pub struct Dup {
-///         instances {
-///             health: Health = 0x1000 {},
-///             disp: Dispatcher = 0x1000 {},
-///             evlog: EventLog = 0x4000 {},
-///             tlm: TlmChan = 0x5000 {},
-///             prm: ParamDb = 0x6000 {},
-///             rg: RateGroups = 0x7000 {},
-///         }
-///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
-///         rate_groups(base_period_us = 1000) { 1: [health] }
-///     }
-/// }
-/// ```
-///
-/// The same deployment with distinct base ids builds:
-///
-/// ```
-/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, health::Health,
-///     param_db::ParamDb, rate_group::RateGroups, tlm_chan::TlmChan};
-/// kernel::topology! {
-///     pub struct Good {
-///         instances {
-///             health: Health = 0x1000 {},
-///             disp: Dispatcher = 0x2000 {},
-///             evlog: EventLog = 0x4000 {},
-///             tlm: TlmChan = 0x5000 {},
-///             prm: ParamDb = 0x6000 {},
-///             rg: RateGroups = 0x7000 {},
-///         }
-///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
-///         rate_groups(base_period_us = 1000) { 1: [health] }
-///     }
-/// }
-/// let mut t = Good::new(Health::new(0, 3), Dispatcher::new(), EventLog::new(), TlmChan::new(),
-///     ParamDb::new(), RateGroups::new());
-/// t.start();
-/// t.tick(kernel::Time::zero(kernel::TimeBase::Sim));
-/// assert_eq!(t.ticks, 1);
-/// ```
+
+/// A message built at compile time (const fns cannot format).
+struct Msg {
+    buf: [u8; 256],
+    len: usize,
+}
+
+impl Msg {
+    const fn new() -> Self {
+        Self {
+            buf: [0; 256],
+            len: 0,
+        }
+    }
+
+    const fn s(mut self, s: &str) -> Self {
+        let b = s.as_bytes();
+        let mut i = 0;
+        while i < b.len() && self.len < self.buf.len() {
+            self.buf[self.len] = b[i];
+            self.len += 1;
+            i += 1;
+        }
+        self
+    }
+
+    const fn n(self, mut v: usize) -> Self {
+        let mut digits = [0u8; 20];
+        let mut k = 0;
+        loop {
+            digits[k] = b'0' + (v % 10) as u8;
+            k += 1;
+            v /= 10;
+            if v == 0 || k == digits.len() {
+                break;
+            }
+        }
+        let mut out = self;
+        while k > 0 {
+            k -= 1;
+            if out.len < out.buf.len() {
+                out.buf[out.len] = digits[k];
+                out.len += 1;
+            }
+        }
+        out
+    }
+
+    #[allow(clippy::panic)] // compile-time checks: a panic here is a build error
+    const fn fail(&self) -> ! {
+        let (head, _) = self.buf.split_at(self.len);
+        match core::str::from_utf8(head) {
+            Ok(s) => panic!("{}", s),
+            Err(_) => panic!("topology: wiring error"),
+        }
+    }
+}
+
+const fn str_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+const fn find_output(outs: &[OutputDef], name: &str) -> Option<usize> {
+    let mut i = 0;
+    while i < outs.len() {
+        if str_eq(outs[i].name, name) {
+            return Some(i);
+        }
+        i += 1;
+    }
+    None
+}
+
+const fn find_input(ins: &[InputDef], name: &str) -> Option<usize> {
+    let mut i = 0;
+    while i < ins.len() {
+        if str_eq(ins[i].name, name) {
+            return Some(i);
+        }
+        i += 1;
+    }
+    None
+}
+
+/// Checks one connection `conn` against the declared ports: the output port and its port
+/// number exist, the input port and its port number exist, and the arrow matches the
+/// input's kind (`->` to sync or guarded, `=>` to async).
+#[allow(clippy::too_many_arguments)]
+pub const fn check_connection(
+    outs: &[OutputDef],
+    ins: &[InputDef],
+    conn: &str,
+    port: &str,
+    sp: usize,
+    handler: &str,
+    dp: usize,
+    queued: bool,
+) {
+    let head = Msg::new().s("topology: `").s(conn).s("`: ");
+    match find_output(outs, port) {
+        None => head.s("the source has no output port `").s(port).s("`").fail(),
+        Some(o) if sp >= outs[o].size => head
+            .s("port number ")
+            .n(sp)
+            .s(" is outside the output port array `")
+            .s(port)
+            .s("` (")
+            .n(outs[o].size)
+            .s(" ports)")
+            .fail(),
+        Some(_) => {}
+    }
+    match find_input(ins, handler) {
+        None => head
+            .s("the destination has no input port `")
+            .s(handler)
+            .s("` (declared in its `ports!`)")
+            .fail(),
+        Some(i) => {
+            let def = &ins[i];
+            if dp >= def.size {
+                head.s("port number ")
+                    .n(dp)
+                    .s(" is outside the input port array `")
+                    .s(handler)
+                    .s("` (")
+                    .n(def.size)
+                    .s(" ports)")
+                    .fail()
+            }
+            if queued && !matches!(def.kind, InputKind::Async) {
+                head.s("`=>` queues, but input `")
+                    .s(handler)
+                    .s("` is ")
+                    .s(def.kind.name())
+                    .s(": connect it with `->`")
+                    .fail()
+            }
+            if !queued && matches!(def.kind, InputKind::Async) {
+                head.s("`->` calls, but input `")
+                    .s(handler)
+                    .s("` is async: connect it with `=>`")
+                    .fail()
+            }
+        }
+    }
+}
+
+/// Checks that each port number of instance `inst`'s inputs has the sources it needs
+/// (`conns`: one `(input, port number)` per connection into it).
+pub const fn check_sources(ins: &[InputDef], inst: &str, conns: &[(&str, usize)]) {
+    let mut i = 0;
+    while i < ins.len() {
+        let def = &ins[i];
+        let mut p = 0;
+        while p < def.size {
+            let mut count = 0;
+            let mut k = 0;
+            while k < conns.len() {
+                if conns[k].1 == p && str_eq(conns[k].0, def.name) {
+                    count += 1;
+                }
+                k += 1;
+            }
+            let bad = match def.sources {
+                Sources::One => count != 1,
+                Sources::Optional => count > 1,
+                Sources::Many => false,
+            };
+            if bad {
+                let m = Msg::new()
+                    .s("topology: input `")
+                    .s(inst)
+                    .s(".")
+                    .s(def.name)
+                    .s("[")
+                    .n(p)
+                    .s("]` ");
+                if count == 0 {
+                    m.s("is not connected (it needs exactly one source; declare it `optional` if it may stay open)").fail()
+                } else {
+                    m.s("is connected ")
+                        .n(count)
+                        .s(" times (it takes exactly one source; declare it `many` to allow more)")
+                        .fail()
+                }
+            }
+            p += 1;
+        }
+        i += 1;
+    }
+}
+
+/// Checks that the rate groups run exactly the entry points instance `inst` declares
+/// (`scheduled`: the entries the topology lists for it): each declared entry once, nothing
+/// undeclared, and an instance with entry points in some rate group.
+pub const fn check_schedule(declared: &[&str], inst: &str, scheduled: &[&str]) {
+    let mut i = 0;
+    while i < scheduled.len() {
+        let mut found = false;
+        let mut k = 0;
+        while k < declared.len() {
+            if str_eq(declared[k], scheduled[i]) {
+                found = true;
+            }
+            k += 1;
+        }
+        if !found {
+            Msg::new()
+                .s("topology: `")
+                .s(inst)
+                .s(".")
+                .s(scheduled[i])
+                .s("` is in a rate group, but `")
+                .s(scheduled[i])
+                .s("` is not one of the component's `sched` entry points")
+                .fail()
+        }
+        i += 1;
+    }
+    let mut k = 0;
+    while k < declared.len() {
+        let mut found = false;
+        let mut i = 0;
+        while i < scheduled.len() {
+            if str_eq(declared[k], scheduled[i]) {
+                found = true;
+            }
+            i += 1;
+        }
+        if !found {
+            let m = Msg::new().s("topology: instance `").s(inst).s("` ");
+            if scheduled.is_empty() {
+                m.s("is in no rate group (its component declares `sched` entry points)")
+                    .fail()
+            } else {
+                m.s("has entry point `")
+                    .s(declared[k])
+                    .s("` in no rate group")
+                    .fail()
+            }
+        }
+        k += 1;
+    }
+}
+
+#[doc(inline)]
+pub use kernel_macros::topology;
+
+/// The grammar of [`topology!`](crate::topology!) and its build-time rules, each shown
+/// failing to compile (the error points at the offending line and names the instance and
+/// the port).
 ///
 /// ```text
 /// kernel::topology! {
-///     /// The deployment.
-///     pub struct Toy {
+///     /// The deployment (doc comments and attributes pass through).
+///     pub struct Name<G: Bound> {                  // generics are optional
 ///         instances {
-///             counter: Counter = 0x1000 { Value[0] -> printer.on_value[0] },
-///             printer: Printer = 0x2000 {},
-///             cmd_disp: CommandDispatcher = 0x3000 {},
+///             inst: Type = 0x1000 {                // base id: a multiple of 0x1000
+///                 Port[n] -> dst.handler[m],       // sync: the handler is called
+///                 Port[n] => dst.queue[m],         // async: pushed on the queue
+///                 Port[n] -> dst.handler[m] feedback, // to an earlier member: next cycle
+///             },
 ///             ...
 ///         }
-///         services {
-///             dispatcher: cmd_disp, event_log: evlog, telemetry: tlm_chan,
-///             params: prm_db, rate_groups: rg,
-///         }
+///         services { dispatcher: a, event_log: b, telemetry: c, params: d, rate_groups: e }
 ///         rate_groups(base_period_us = 1000) {
-///             1: [counter],
-///             10: [printer, tlm_chan],
+///             1: [inst, other, inst.phase],        // fastest first; `inst.phase` runs
+///             10: [...],                           // a declared phase method
 ///         }
 ///     }
 /// }
 /// ```
 ///
-/// `Port[n] -> dst.handler[m]` is a sync connection (the handler is called);
-/// `Port[n] => dst.field[m]` an async one (pushed onto the [`AsyncPort`](crate::component::AsyncPort)
-/// `field`). A connection whose types differ does not compile, and the error points at it.
-#[macro_export]
-macro_rules! topology {
-    (
-        $(#[$meta:meta])*
-        $vis:vis struct $name:ident {
-            instances {
-                $(
-                    $inst:ident : $ty:ty = $base:literal {
-                        $( $port:ident [$sp:literal] $arrow:tt $dst:ident . $handler:ident [$dp:literal] ),* $(,)?
-                    }
-                ),+ $(,)?
-            }
-            services {
-                dispatcher: $disp:ident,
-                event_log: $evlog:ident,
-                telemetry: $tlmchan:ident,
-                params: $prmdb:ident,
-                rate_groups: $rg:ident $(,)?
-            }
-            rate_groups(base_period_us = $period:literal) {
-                $( $div:literal : [ $($member:ident),* $(,)? ] ),+ $(,)?
-            }
-        }
-    ) => {
-        $(#[$meta])*
-        $vis struct $name {
-            $(
-                #[allow(missing_docs)]
-                pub $inst: $crate::component::Slot<
-                    $ty,
-                    { <<$ty as $crate::Component>::Tlm as $crate::ChannelSet>::DEFS.len() },
-                    { <<$ty as $crate::Component>::Event as $crate::EventSet>::DEFS.len() },
-                >,
-            )+
-            /// The deployment's bus.
-            pub bus: $crate::Bus,
-            /// Rate-group ticks so far.
-            pub ticks: u64,
-            /// Measures execution time in nanoseconds (a constant 0 by default, so that
-            /// telemetry stays deterministic in simulated time).
-            pub timer: fn() -> u64,
-        }
-
-        const _: () = $crate::topology::check($name::INSTANCES);
-
-        impl $name {
-            /// The deployment's instances, for the dictionary.
-            pub const INSTANCES: &'static [$crate::topology::InstanceDef] = &[
-                $($crate::topology::InstanceDef {
-                    name: stringify!($inst),
-                    ty: stringify!($ty),
-                    base: $base,
-                    kind: <$ty as $crate::Component>::KIND,
-                    commands: <<$ty as $crate::Component>::Cmd as $crate::CommandSet>::DEFS,
-                    events: <<$ty as $crate::Component>::Event as $crate::EventSet>::DEFS,
-                    channels: <<$ty as $crate::Component>::Tlm as $crate::ChannelSet>::DEFS,
-                    params: <<$ty as $crate::Component>::Param as $crate::ParamSet>::DEFS,
-                },)+
-            ];
-
-            /// The rate groups' divisors of the base rate, fastest first.
-            pub const RATE_DIVISORS: &'static [u64] = &[$($div),+];
-
-            /// The base period of the rate-group driver, in microseconds.
-            pub const BASE_PERIOD_US: u64 = $period;
-
-            /// Builds the deployment from its components (start-up: the only place that
-            /// may allocate is the components' own constructors).
-            #[allow(clippy::too_many_arguments)]
-            pub fn new($($inst: $ty),+) -> Self {
-                Self {
-                    $($inst: $crate::component::Slot::new($inst, $base),)+
-                    bus: $crate::Bus::new(),
-                    ticks: 0,
-                    timer: || 0,
-                }
-            }
-
-            /// Starts the deployment: the parameter database loads its file, then every
-            /// component gets its parameters.
-            pub fn start(&mut self) {
-                {
-                    let (c, mut ctx) = self.$prmdb.split(&mut self.bus);
-                    <_ as $crate::svc::ParamService>::load(c, &mut ctx);
-                }
-                self.load_params();
-            }
-
-            /// Gives every component its parameters: the stored value where the parameter
-            /// database has a valid one, else the default.
-            pub fn load_params(&mut self) {
-                $(
-                    for (i, def) in <<$ty as $crate::Component>::Param as $crate::ParamSet>::DEFS.iter().enumerate() {
-                        let stored = <_ as $crate::svc::ParamService>::value(&self.$prmdb.comp, $base + def.local);
-                        let (c, mut ctx) = self.$inst.split(&mut self.bus);
-                        let applied = match stored {
-                            Some(v) => $crate::component::apply_param(c, &mut ctx, i, v).is_ok(),
-                            None => false,
-                        };
-                        if !applied {
-                            let _ = $crate::component::apply_param(c, &mut ctx, i, def.default);
-                        }
-                        if stored.is_some() && !applied {
-                            let (db, mut ctx) = self.$prmdb.split(&mut self.bus);
-                            <_ as $crate::svc::ParamService>::rejected(db, &mut ctx, $base + def.local);
-                        }
-                    }
-                )+
-                self.propagate();
-            }
-
-            /// Runs one base tick: every rate group whose divisor divides the tick count,
-            /// fastest first; each member dispatched (drains its async queues) and
-            /// scheduled, its outputs routed before the next member runs.
-            #[allow(clippy::modulo_one)]
-            pub fn tick(&mut self, now: $crate::Time) {
-                self.bus.now = now;
-                let k = self.ticks;
-                let mut group = 0usize;
-                $(
-                    if k % $div == 0 {
-                        let t0 = (self.timer)();
-                        $(
-                            {
-                                let (c, mut ctx) = self.$member.split(&mut self.bus);
-                                $crate::Component::dispatch(c, &mut ctx);
-                                $crate::Component::schedule(c, &mut ctx);
-                            }
-                            self.propagate();
-                        )*
-                        let elapsed = (self.timer)().saturating_sub(t0);
-                        let (c, mut ctx) = self.$rg.split(&mut self.bus);
-                        <_ as $crate::svc::RateGroupService>::record(
-                            c, &mut ctx, group, elapsed, $div * $period * 1000,
-                        );
-                        self.propagate();
-                    }
-                    group += 1;
-                )+
-                let _ = group;
-                self.ticks = k + 1;
-            }
-
-            /// Hands a command to the dispatcher as if it came in on the dispatcher's
-            /// input port `port` (0: the ground), and routes everything that follows.
-            pub fn command(&mut self, port: $crate::PortNum, cmd: $crate::packet::CommandPacket) -> bool {
-                self.bus.touch();
-                let accepted = <_ as $crate::svc::DispatchService>::accept(&mut self.$disp.comp, port, cmd);
-                if !accepted {
-                    self.bus.drops.async_queue = self.bus.drops.async_queue.saturating_add(1);
-                }
-                self.propagate();
-                accepted
-            }
-
-            /// Routes until nothing moves (bounded by the routing-pass limit).
-            pub fn propagate(&mut self) {
-                for _ in 0..$crate::topology::MAX_ROUTING_PASSES {
-                    let before = self.bus.activity;
-                    let moved = self.route_ports() | self.route_services();
-                    // Done when nothing moved, or when what moved made nothing new.
-                    if !moved || self.bus.activity == before {
-                        return;
-                    }
-                }
-                self.bus.drops.routing_bound = self.bus.drops.routing_bound.saturating_add(1);
-            }
-
-            fn route_ports(&mut self) -> bool {
-                let mut moved = false;
-                $(
-                    {
-                        #[allow(dead_code)]
-                        type Out = <$ty as $crate::Component>::Out;
-                        let n = self.$inst.out.len();
-                        for _ in 0..n {
-                            let Some(msg) = self.$inst.out.pop() else { break };
-                            moved = true;
-                            #[allow(unused_mut)]
-                            let mut delivered = false;
-                            $(
-                                $crate::__connect!(self, msg, delivered, Out, $port, $sp, $arrow, $dst, $handler, $dp);
-                            )*
-                            if !delivered {
-                                self.bus.drops.unconnected = self.bus.drops.unconnected.saturating_add(1);
-                            }
-                        }
-                    }
-                )+
-                moved
-            }
-
-            fn route_services(&mut self) -> bool {
-                let mut moved = false;
-                // Commands waiting at the dispatcher go to their instance.
-                for i in 0..=$crate::svc::MAX_COMMANDS_PER_PASS {
-                    if i == $crate::svc::MAX_COMMANDS_PER_PASS {
-                        // More may wait: route again.
-                        self.bus.touch();
-                        break;
-                    }
-                    let Some((port, cmd)) = <_ as $crate::svc::DispatchService>::next(&mut self.$disp.comp) else { break };
-                    moved = true;
-                    let found = self.run_command(&cmd);
-                    let (c, mut ctx) = self.$disp.split(&mut self.bus);
-                    <_ as $crate::svc::DispatchService>::dispatched(c, &mut ctx, port, &cmd, found);
-                }
-                // Responses go back to the dispatcher.
-                let n = self.bus.responses.len();
-                for _ in 0..n {
-                    let Some(r) = self.bus.responses.pop() else { break };
-                    moved = true;
-                    let (c, mut ctx) = self.$disp.split(&mut self.bus);
-                    <_ as $crate::svc::DispatchService>::on_response(c, &mut ctx, &r);
-                }
-                // Events go to the event log.
-                let n = self.bus.events.len();
-                for _ in 0..n {
-                    let Some(e) = self.bus.events.pop() else { break };
-                    moved = true;
-                    let (c, mut ctx) = self.$evlog.split(&mut self.bus);
-                    <_ as $crate::svc::EventService>::on_event(c, &mut ctx, &e);
-                }
-                // Accepted parameter values are staged in the parameter database.
-                let n = self.bus.params.len();
-                for _ in 0..n {
-                    let Some(p) = self.bus.params.pop() else { break };
-                    moved = true;
-                    let (c, mut ctx) = self.$prmdb.split(&mut self.bus);
-                    <_ as $crate::svc::ParamService>::stage(c, &mut ctx, p);
-                }
-                // The telemetry service packs when it asked to.
-                if <_ as $crate::svc::TelemetryService>::wants_pack(&self.$tlmchan.comp) {
-                    moved = true;
-                    let now = self.bus.now;
-                    let slots = ::core::iter::empty()$(.chain(self.$inst.tlm.iter_mut()))+;
-                    <_ as $crate::svc::TelemetryService>::pack(
-                        &mut self.$tlmchan.comp, &mut self.$tlmchan.out, now, slots,
-                    );
-                }
-                moved
-            }
-
-            /// Runs a command on the instance its opcode belongs to; `false` if none.
-            fn run_command(&mut self, cmd: &$crate::packet::CommandPacket) -> bool {
-                $(
-                    if cmd.opcode >= $base && cmd.opcode - $base < $crate::defs::INSTANCE_SPAN {
-                        let (c, mut ctx) = self.$inst.split(&mut self.bus);
-                        let _ = $crate::component::run_command(c, &mut ctx, cmd.opcode, cmd.seq, &cmd.args);
-                        return true;
-                    }
-                )+
-                false
-            }
-
-            /// Every telemetry slot of the deployment, in instance order.
-            pub fn telemetry(&self) -> impl Iterator<Item = &$crate::TlmSlot> {
-                ::core::iter::empty()$(.chain(self.$inst.tlm.iter()))+
-            }
-        }
-    };
-}
-
-#[doc(hidden)]
-#[macro_export]
-macro_rules! __connect {
-    ($self:ident, $msg:ident, $delivered:ident, $out:ident, $port:ident, $sp:literal, ->, $dst:ident, $handler:ident, $dp:literal) => {
-        if let $out::$port(n, v) = &$msg {
-            if *n == $sp {
-                $delivered = true;
-                let (c, mut ctx) = $self.$dst.split(&mut $self.bus);
-                c.$handler(&mut ctx, $dp, v);
-            }
-        }
-    };
-    ($self:ident, $msg:ident, $delivered:ident, $out:ident, $port:ident, $sp:literal, =>, $dst:ident, $handler:ident, $dp:literal) => {
-        if let $out::$port(n, v) = &$msg {
-            if *n == $sp {
-                $delivered = true;
-                $self.bus.touch();
-                if !$self
-                    .$dst
-                    .comp
-                    .$handler
-                    .push(($dp, ::core::clone::Clone::clone(v)))
-                {
-                    $self.bus.drops.async_queue = $self.bus.drops.async_queue.saturating_add(1);
-                }
-            }
-        }
-    };
-}
+/// It generates `Name` (one [`Slot`](crate::component::Slot) per instance, the bus), a
+/// `NameParts` struct with one field per instance for `Name::new`, and the descriptors
+/// `INSTANCES`, `CONNECTIONS`, `RATE_GROUPS` and `DEPLOYMENT` for the dictionary.
+///
+/// A deployment that follows the rules builds and runs:
+///
+/// ```
+/// use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+///     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Good {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// let mut t = Good::new(GoodParts {
+///     seq: Sequencer::from_text("", Good::INSTANCES), disp: Dispatcher::new(),
+///     evlog: EventLog::new(), tlm: TlmChan::new(), prm: ParamDb::new(),
+///     rg: RateGroups::new(), framer: Framer::new(),
+/// });
+/// t.start();
+/// t.tick(kernel::Time::zero(kernel::TimeBase::Sim));
+/// assert_eq!(t.ticks, 1);
+/// assert_eq!(Good::CONNECTIONS.len(), 2);
+/// assert!(Good::CONNECTIONS[1].feedback);
+/// ```
+///
+/// A connection between ports of different types (a `CommandPacket` into a handler of
+/// `CmdResponse`s):
+///
+/// ```compile_fail,E0308
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> framer.on_response[0] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// An output port number outside its port array (`Command` has one port):
+///
+/// ```compile_fail,E0080
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[1] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// An input port number outside its port array (`on_command` has four ports):
+///
+/// ```compile_fail,E0080
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[7] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// The wrong arrow: `=>` into a sync input:
+///
+/// ```compile_fail,E0080
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] => disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// An input that needs exactly one source left unconnected (`seq.on_status[0]`):
+///
+/// ```compile_fail,E0080
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 {},
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// ... or connected twice:
+///
+/// ```compile_fail,E0080
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 {
+///                 Status[1] -> seq.on_status[0] feedback,
+///                 Status[2] -> seq.on_status[0] feedback,
+///             },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// An instance in no rate group (`prm` has a `schedule` entry point):
+///
+/// ```compile_fail,E0080
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, framer] }
+///     }
+/// }
+/// ```
+///
+/// ... or in two:
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer], 10: [prm] }
+///     }
+/// }
+/// ```
+///
+/// A rate-group divisor that does not divide the base rate (1000 Hz / 3):
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 3: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// Two instances with the same base id (so the same opcodes), or overlapping id ranges:
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x1000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// A sync connection going backward in the schedule (`disp` runs after `seq`) that is
+/// not marked `feedback`:
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+pub mod rules {}

@@ -12,7 +12,7 @@ use kernel::svc::dispatcher::Dispatcher;
 use kernel::svc::event_log::EventLog;
 use kernel::svc::health::Health;
 use kernel::svc::param_db::ParamDb;
-use kernel::svc::rate_group::{NoOut, RateGroups};
+use kernel::svc::rate_group::RateGroups;
 use kernel::svc::tlm_chan::TlmChan;
 use kernel::time::{Clock, SimClock};
 use kernel::{
@@ -45,13 +45,19 @@ kernel::telemetry! {
     }
 }
 
-/// Output ports of the worker.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum WorkerOut {
-    /// gain x input, with a flag: was it computed off the topology's thread?
-    Product(PortNum, (u64, bool)),
-    /// The answer to a ping.
-    Pong(PortNum, u32),
+kernel::ports! {
+    impl Worker {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the worker.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs WorkerOut {
+            /// gain x input, with a flag: was it computed off the topology's thread?
+            Product: (u64, bool) [1],
+            /// The answer to a ping.
+            Pong: u32 [1],
+        }
+    }
 }
 
 /// Multiplies what it gets by its gain, on its own thread.
@@ -107,11 +113,17 @@ impl ActiveComponent for Worker {
     }
 }
 
-/// Output ports of the source.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum SourceOut {
-    /// 1, 2, 3, ... one per tick.
-    Value(PortNum, u32),
+kernel::ports! {
+    impl Source {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the source.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs SourceOut {
+            /// 1, 2, 3, ... one per tick.
+            Value: u32 [1],
+        }
+    }
 }
 
 /// Sends 1, 2, 3, ... one per tick.
@@ -157,9 +169,24 @@ impl Collector {
     }
 }
 
+kernel::ports! {
+    impl Collector {
+        sched [],
+        inputs {
+            /// A product.
+            sync on_product: (u64, bool) [1],
+            /// Command responses (the ground).
+            sync on_status: kernel::bus::CmdResponse [1],
+        }
+        /// Output ports of the collector (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs CollectorOut {}
+    }
+}
+
 impl Component for Collector {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = NoOut;
+    type Out = CollectorOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -192,7 +219,7 @@ kernel::topology! {
         }
         rate_groups(base_period_us = 1000) {
             1: [source, worker],
-            10: [health, tlm_chan, evlog, cmd_disp],
+            10: [health, tlm_chan, evlog, cmd_disp, prm_db],
         }
     }
 }
@@ -211,17 +238,17 @@ fn deployment_with(lockstep: bool, slow: bool) -> WithActive {
     let active = Active::spawn(w, "worker", 0x2000)
         .unwrap()
         .lockstep(lockstep);
-    let mut t = WithActive::new(
-        Source::default(),
-        active,
-        Collector::default(),
-        Dispatcher::new(),
-        EventLog::new(),
-        TlmChan::new(),
-        ParamDb::new(),
-        RateGroups::new(),
-        Health::new(1, 3),
-    );
+    let mut t = WithActive::new(WithActiveParts {
+        source: Source::default(),
+        worker: active,
+        collector: Collector::default(),
+        cmd_disp: Dispatcher::new(),
+        evlog: EventLog::new(),
+        tlm_chan: TlmChan::new(),
+        prm_db: ParamDb::new(),
+        rg: RateGroups::new(),
+        health: Health::new(1, 3),
+    });
     t.start();
     t
 }

@@ -52,17 +52,29 @@ crate::telemetry! {
     }
 }
 
-/// Output ports of the dispatcher.
-#[derive(Clone, Debug, PartialEq)]
-pub enum DispatcherOut {
-    /// The response to a command, on the port it came in on.
-    Status(PortNum, CmdResponse),
+crate::ports! {
+    impl Dispatcher {
+        sched [schedule],
+        inputs {
+            /// A command arriving on port n (0: the ground, 1: the sequencer, ...); a full
+            /// queue answers BUSY on the sender's status port at once.
+            sync on_command: CommandPacket [4] optional,
+            /// The same, queued by the sender (a full queue drops and counts it).
+            async cmd_in: CommandPacket [4] depth(QUEUE_DEPTH) optional,
+        }
+        /// Output ports of the dispatcher.
+        #[derive(Clone, Debug, PartialEq)]
+        outputs DispatcherOut {
+            /// The response to a command, on the port it came in on.
+            Status: CmdResponse [4],
+        }
+    }
 }
 
 /// The command dispatcher.
 #[derive(Debug, Default)]
 pub struct Dispatcher {
-    /// Commands waiting to be dispatched, with their input port (async input).
+    /// Commands waiting to be dispatched, with their input port (async input `cmd_in`).
     pub cmd_in: AsyncPort<CommandPacket, QUEUE_DEPTH>,
     pending: heapless::Vec<(u32, u32, PortNum), MAX_PENDING>,
     dispatched: u32,

@@ -2,7 +2,7 @@
 //! the most recent ones, and forwards those at or above a severity filter to the downlink.
 
 use crate::bus::EventRecord;
-use crate::component::{CmdReply, CmdToken, Component, ComponentKind, Ctx, PortNum};
+use crate::component::{CmdReply, CmdToken, Component, ComponentKind, Ctx};
 use crate::defs::{CmdStatus, NoParams, Severity};
 use crate::queue::Queue;
 use crate::svc::EventService;
@@ -48,11 +48,17 @@ crate::telemetry! {
     }
 }
 
-/// Output ports of the event log.
-#[derive(Clone, Debug, PartialEq)]
-pub enum EventLogOut {
-    /// An event for the downlink.
-    Event(PortNum, EventRecord),
+crate::ports! {
+    impl EventLog {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the event log.
+        #[derive(Clone, Debug, PartialEq)]
+        outputs EventLogOut {
+            /// An event for the downlink.
+            Event: EventRecord [1],
+        }
+    }
 }
 
 /// The event log.

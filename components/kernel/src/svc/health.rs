@@ -45,11 +45,20 @@ crate::telemetry! {
     }
 }
 
-/// Output ports of the health service.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum HealthOut {
-    /// A ping with its key, to the component on that port.
-    Ping(PortNum, u32),
+crate::ports! {
+    impl Health {
+        sched [schedule],
+        inputs {
+            /// A watched component's answer to its ping (port n: the n-th watched one).
+            sync on_pong: u32 [8] optional,
+        }
+        /// Output ports of the health service.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs HealthOut {
+            /// A ping with its key, to the component on that port.
+            Ping: u32 [8],
+        }
+    }
 }
 
 /// The health service.

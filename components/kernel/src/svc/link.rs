@@ -29,11 +29,24 @@ crate::telemetry! {
     }
 }
 
-/// Output ports of the framer.
-#[derive(Clone, Debug, PartialEq)]
-pub enum FramerOut {
-    /// An encoded packet for the transport.
-    Frame(PortNum, Frame),
+crate::ports! {
+    impl Framer {
+        sched [schedule],
+        inputs {
+            /// A command response for the ground.
+            sync on_response: CmdResponse [1] optional,
+            /// An event for the ground.
+            sync on_event: EventRecord [1] optional,
+            /// A telemetry packet for the ground.
+            sync on_tlm: TlmPacket [1] optional,
+        }
+        /// Output ports of the framer.
+        #[derive(Clone, Debug, PartialEq)]
+        outputs FramerOut {
+            /// An encoded packet for the transport.
+            Frame: Frame [1],
+        }
+    }
 }
 
 /// The framer.
@@ -118,11 +131,22 @@ crate::telemetry! {
     }
 }
 
-/// Output ports of the deframer.
-#[derive(Clone, Debug, PartialEq)]
-pub enum DeframerOut {
-    /// A command for the dispatcher.
-    Command(PortNum, CommandPacket),
+crate::ports! {
+    impl Deframer {
+        sched [schedule],
+        inputs {
+            /// Bytes received from the transport (one packet).
+            sync on_bytes: [u8] [1] optional,
+            /// A frame received from the transport.
+            sync on_frame: Frame [1] optional,
+        }
+        /// Output ports of the deframer.
+        #[derive(Clone, Debug, PartialEq)]
+        outputs DeframerOut {
+            /// A command for the dispatcher.
+            Command: CommandPacket [1],
+        }
+    }
 }
 
 /// The deframer.

@@ -131,9 +131,19 @@ impl ParamDb {
     }
 }
 
+crate::ports! {
+    impl ParamDb {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the parameter database (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs ParamDbOut {}
+    }
+}
+
 impl Component for ParamDb {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = crate::svc::rate_group::NoOut;
+    type Out = ParamDbOut;
     type Cmd = ParamDbCmd;
     type Event = ParamDbEvent;
     type Tlm = ParamDbTlm;

@@ -60,9 +60,15 @@ impl RateGroups {
     }
 }
 
-/// Output ports of the rate-group service (none).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum NoOut {}
+crate::ports! {
+    impl RateGroups {
+        sched [],
+        inputs {}
+        /// Output ports of the rate-group service (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs NoOut {}
+    }
+}
 
 impl Component for RateGroups {
     const KIND: ComponentKind = ComponentKind::Passive;

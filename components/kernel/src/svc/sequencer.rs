@@ -112,11 +112,20 @@ crate::params! {
     }
 }
 
-/// Output ports of the sequencer.
-#[derive(Clone, Debug, PartialEq)]
-pub enum SequencerOut {
-    /// A command for the dispatcher.
-    Command(PortNum, CommandPacket),
+crate::ports! {
+    impl Sequencer {
+        sched [schedule],
+        inputs {
+            /// The dispatcher's response to each command the sequencer sent.
+            sync on_status: CmdResponse [1],
+        }
+        /// Output ports of the sequencer.
+        #[derive(Clone, Debug, PartialEq)]
+        outputs SequencerOut {
+            /// A command for the dispatcher.
+            Command: CommandPacket [1],
+        }
+    }
 }
 
 /// When a step runs.

@@ -3,7 +3,7 @@
 //! `on_change` are only marked written when their value changed.
 
 use crate::bus::TlmSlot;
-use crate::component::{Component, ComponentKind, Ctx, Outbox, PortNum};
+use crate::component::{Component, ComponentKind, Ctx, Outbox};
 use crate::defs::{NoCommands, NoParams};
 use crate::packet::{MAX_PACKET, MAX_TLM_ENTRIES, TlmEntry, TlmPacket};
 use crate::svc::TelemetryService;
@@ -35,11 +35,17 @@ const MAX_ENTRY_BYTES: usize = 32;
 /// (version, kind, sequence number, time), the body's tag and length, and the CRC.
 const ENTRY_BUDGET: usize = MAX_PACKET - 16 - 2 - 4;
 
-/// Output ports of the telemetry service.
-#[derive(Clone, Debug, PartialEq)]
-pub enum TlmChanOut {
-    /// A packet of channel values for the downlink.
-    Packet(PortNum, TlmPacket),
+crate::ports! {
+    impl TlmChan {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the telemetry service.
+        #[derive(Clone, Debug, PartialEq)]
+        outputs TlmChanOut {
+            /// A packet of channel values for the downlink.
+            Packet: TlmPacket [1],
+        }
+    }
 }
 
 /// The telemetry channel service.

@@ -11,7 +11,7 @@ use kernel::svc::event_log::EventLog;
 use kernel::svc::health::Health;
 use kernel::svc::link::{Deframer, Frame, Framer};
 use kernel::svc::param_db::ParamDb;
-use kernel::svc::rate_group::{NoOut, RateGroups};
+use kernel::svc::rate_group::RateGroups;
 use kernel::svc::sequencer::Sequencer;
 use kernel::svc::tlm_chan::TlmChan;
 use kernel::time::{Time, TimeBase};
@@ -61,13 +61,24 @@ kernel::params! {
     }
 }
 
-/// Output ports of the toy.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ToyOut {
-    /// Answers to health pings.
-    Pong(PortNum, u32),
-    /// The value, every tick.
-    Value(PortNum, u32),
+kernel::ports! {
+    impl Toy {
+        sched [schedule],
+        inputs {
+            /// Health pings.
+            async ping_in: u32 [1] depth(2) optional,
+            /// Numbers to add up.
+            async data_in: u32 [1] depth(8) optional,
+        }
+        /// Output ports of the toy.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs ToyOut {
+            /// Answers to health pings.
+            Pong: u32 [1],
+            /// The value, every tick.
+            Value: u32 [1],
+        }
+    }
 }
 
 /// A queued toy component.
@@ -164,9 +175,22 @@ impl Sink {
     }
 }
 
+kernel::ports! {
+    impl Sink {
+        sched [schedule],
+        inputs {
+            /// A value.
+            sync on_value: u32 [1],
+        }
+        /// Output ports of the sink (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs SinkOut {}
+    }
+}
+
 impl Component for Sink {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = NoOut;
+    type Out = SinkOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -235,9 +259,22 @@ impl Ground {
     }
 }
 
+kernel::ports! {
+    impl Ground {
+        sched [],
+        inputs {
+            /// A downlinked frame.
+            sync on_frame: Frame [1],
+        }
+        /// Output ports of the ground (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs GroundOut {}
+    }
+}
+
 impl Component for Ground {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = NoOut;
+    type Out = GroundOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -275,9 +312,9 @@ kernel::topology! {
             rate_groups: rg,
         }
         rate_groups(base_period_us = 1000) {
-            1: [toy, seq],
-            10: [cmd_disp, evlog, health, framer, deframer, prm_db, sink],
-            100: [tlm_chan],
+            1: [toy, cmd_disp, seq],
+            10: [evlog, health, deframer, prm_db, sink],
+            100: [tlm_chan, framer],
         }
     }
 }
@@ -305,20 +342,20 @@ pub fn deployment(seq: Sequencer, params: Option<&std::path::Path>) -> Box<TestD
         Some(p) => ParamDb::with_file(p),
         None => ParamDb::new(),
     };
-    Box::new(TestDeployment::new(
-        Toy::default(),
-        Sink::default(),
+    Box::new(TestDeployment::new(TestDeploymentParts {
+        toy: Toy::default(),
+        sink: Sink::default(),
         seq,
-        Dispatcher::new(),
-        EventLog::new(),
-        TlmChan::new(),
+        cmd_disp: Dispatcher::new(),
+        evlog: EventLog::new(),
+        tlm_chan: TlmChan::new(),
         prm_db,
-        RateGroups::new(),
-        Health::new(1, 3),
-        Framer::new(),
-        Deframer::new(),
-        Ground::default(),
-    ))
+        rg: RateGroups::new(),
+        health: Health::new(1, 3),
+        framer: Framer::new(),
+        deframer: Deframer::new(),
+        ground: Ground::default(),
+    }))
 }
 
 /// A deployment without a sequence or parameter file, started.
