@@ -45,11 +45,17 @@ kernel::events! {
     }
 }
 
-/// Output ports of the counter.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum CounterOut {
-    /// The count, every tick.
-    Value(PortNum, u32),
+kernel::ports! {
+    impl Counter {
+        sched [schedule],
+        inputs {}
+        /// Output ports of the counter.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs CounterOut {
+            /// The count, every tick.
+            Value: u32 [1],
+        }
+    }
 }
 
 /// Counts by its step each tick and sends the count.
@@ -91,13 +97,24 @@ impl Component for Counter {
     }
 }
 
-/// Output ports of the doubler.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum DoublerOut {
-    /// Twice each input.
-    Doubled(PortNum, u64),
-    /// The answer to a health ping.
-    Pong(PortNum, u32),
+kernel::ports! {
+    impl Doubler {
+        sched [schedule],
+        inputs {
+            /// Values to double.
+            async input: u32 [1] depth(8),
+            /// Health pings.
+            async ping_in: u32 [1] depth(2) optional,
+        }
+        /// Output ports of the doubler.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs DoublerOut {
+            /// Twice each input.
+            Doubled: u64 [1],
+            /// The answer to a health ping.
+            Pong: u32 [1],
+        }
+    }
 }
 
 /// A queued component: doubles what arrives on its async input when dispatched.
@@ -174,9 +191,22 @@ impl Accumulator {
     }
 }
 
+kernel::ports! {
+    impl Accumulator {
+        sched [schedule],
+        inputs {
+            /// A value to add.
+            sync on_value: u64 [1],
+        }
+        /// Output ports of the accumulator (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs AccumulatorOut {}
+    }
+}
+
 impl Component for Accumulator {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = kernel::svc::rate_group::NoOut;
+    type Out = AccumulatorOut;
     type Cmd = NoCommands;
     type Event = AccumulatorEvent;
     type Tlm = AccumulatorTlm;
@@ -217,9 +247,22 @@ impl Ground {
     }
 }
 
+kernel::ports! {
+    impl Ground {
+        sched [],
+        inputs {
+            /// One downlinked frame.
+            sync on_frame: Frame [1],
+        }
+        /// Output ports of the ground (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs GroundOut {}
+    }
+}
+
 impl Component for Ground {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = kernel::svc::rate_group::NoOut;
+    type Out = GroundOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -256,7 +299,7 @@ kernel::topology! {
         rate_groups(base_period_us = 1000) {
             1: [counter, doubler],
             10: [acc],
-            100: [health, tlm_chan, evlog, cmd_disp, framer, deframer, prm_db],
+            100: [deframer, health, tlm_chan, evlog, cmd_disp, framer, prm_db],
         }
     }
 }
@@ -268,24 +311,24 @@ impl Example {
             Some(p) => ParamDb::with_file(p),
             None => ParamDb::new(),
         };
-        Example::new(
-            Counter::default(),
-            Doubler::default(),
-            Accumulator::default(),
-            Dispatcher::new(),
-            EventLog::new(),
-            TlmChan::new(),
+        Example::new(ExampleParts {
+            counter: Counter::default(),
+            doubler: Doubler::default(),
+            acc: Accumulator::default(),
+            cmd_disp: Dispatcher::new(),
+            evlog: EventLog::new(),
+            tlm_chan: TlmChan::new(),
             prm_db,
-            RateGroups::new(),
-            Health::new(1, 3),
-            Framer::new(),
-            Deframer::new(),
-            Ground::default(),
-        )
+            rg: RateGroups::new(),
+            health: Health::new(1, 3),
+            framer: Framer::new(),
+            deframer: Deframer::new(),
+            ground: Ground::default(),
+        })
     }
 
     /// The dictionary of the example deployment, as JSON.
     pub fn dictionary() -> serde_json::Value {
-        kernel::dictionary::to_json("Example", Self::INSTANCES)
+        kernel::dictionary::deployment_json(&Self::DEPLOYMENT)
     }
 }

@@ -14,7 +14,7 @@ use kernel::svc::event_log::EventLog;
 use kernel::svc::health::Health;
 use kernel::svc::link::{Deframer, Frame, Framer};
 use kernel::svc::param_db::ParamDb;
-use kernel::svc::rate_group::{NoOut, RateGroups};
+use kernel::svc::rate_group::RateGroups;
 use kernel::svc::sequencer::Sequencer;
 use kernel::svc::tlm_chan::TlmChan;
 use kernel::{Component, ComponentKind, NoChannels, NoCommands, NoEvents, NoParams, Severity};
@@ -61,9 +61,22 @@ impl Downlink {
     }
 }
 
+kernel::ports! {
+    impl Downlink {
+        sched [],
+        inputs {
+            /// One frame for the ground.
+            sync on_frame: Frame [1],
+        }
+        /// Output ports of the downlink end (none).
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs DownlinkOut {}
+    }
+}
+
 impl Component for Downlink {
     const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = NoOut;
+    type Out = DownlinkOut;
     type Cmd = NoCommands;
     type Event = NoEvents;
     type Tlm = NoChannels;
@@ -80,7 +93,7 @@ kernel::topology! {
                 DigIn[0] -> ctrl.on_dig_in[0],
             },
             arm: ArmDriver = 0x2000 {
-                Command[0] -> sim.on_joint_cmd[0],
+                Command[0] -> sim.on_joint_cmd[0] feedback,
                 State[0] -> ft.on_arm_state[0],
                 State[1] -> ctrl.on_arm_state[0],
                 State[2] -> reg.on_arm_state[0],
@@ -89,8 +102,8 @@ kernel::topology! {
                 Wrench[0] -> ctrl.on_wrench[0],
                 Wrench[1] -> reg.on_wrench[0],
             },
-            ctrl: HybridController = 0x4000 { Target[0] -> arm.on_target[0] },
-            reg: RegistrationComponent = 0x5000 { Correction[0] -> ctrl.on_correction[0] },
+            ctrl: HybridController = 0x4000 { Target[0] -> arm.on_target[0] feedback },
+            reg: RegistrationComponent = 0x5000 { Correction[0] -> ctrl.on_correction[0] feedback },
             teleop: TeleopPlayer = 0x6000 {
                 Motion[0] -> ctrl.on_motion[0],
                 Pong[0] -> health.on_pong[0],
@@ -99,7 +112,7 @@ kernel::topology! {
                 Status[0] -> framer.on_response[0],
                 Status[1] -> seq.on_status[0],
             },
-            seq: Sequencer = 0x0101_0000 { Command[0] -> cmd_disp.on_command[1] },
+            seq: Sequencer = 0x0101_0000 { Command[0] => cmd_disp.cmd_in[1] },
             evlog: EventLog = 0x0102_0000 { Event[0] -> framer.on_event[0] },
             tlm_chan: TlmChan = 0x0103_0000 { Packet[0] -> framer.on_tlm[0] },
             prm_db: ParamDb = 0x0104_0000 {},
@@ -118,8 +131,8 @@ kernel::topology! {
         }
         rate_groups(base_period_us = 1000) {
             1: [teleop, sim, arm, ft, ctrl],
-            10: [reg, seq],
-            100: [tlm_chan, health, evlog, cmd_disp, framer, deframer, prm_db],
+            10: [reg, deframer, cmd_disp, seq],
+            100: [tlm_chan, health, evlog, framer, prm_db],
         }
     }
 }
@@ -127,7 +140,12 @@ kernel::topology! {
 impl Flight {
     /// The deployment's dictionary, as JSON.
     pub fn dictionary() -> serde_json::Value {
-        kernel::dictionary::to_json("Flight", Self::INSTANCES)
+        kernel::dictionary::deployment_json(&Self::DEPLOYMENT)
+    }
+
+    /// The deployment drawn as a Graphviz graph (`flight topology --dot`).
+    pub fn topology_dot() -> String {
+        kernel::dictionary::to_dot(&Self::DEPLOYMENT)
     }
 
     /// The dictionary name of a global event id.

@@ -263,24 +263,24 @@ impl FlightRun {
             return Err(format!("start-up sequence: {e:?}"));
         }
         let reg = RegistrationComponent::new().map_err(|e| format!("registration: {e:?}"))?;
-        let mut topo = Box::new(Flight::new(
-            simc,
-            ArmDriver::new(model),
-            FtSensor::new(scaling, tool, sc.sensor.tip_m),
-            HybridController::new(model),
+        let mut topo = Box::new(Flight::new(crate::flight::FlightParts {
+            sim: simc,
+            arm: ArmDriver::new(model),
+            ft: FtSensor::new(scaling, tool, sc.sensor.tip_m),
+            ctrl: HybridController::new(model),
             reg,
-            TeleopPlayer::new(),
-            Dispatcher::new(),
+            teleop: TeleopPlayer::new(),
+            cmd_disp: Dispatcher::new(),
             seq,
-            EventLog::new(),
-            TlmChan::new(),
-            ParamDb::new(),
-            RateGroups::new(),
-            Health::new(1, 3),
-            Framer::new(),
-            Deframer::new(),
-            crate::flight::Downlink::default(),
-        ));
+            evlog: EventLog::new(),
+            tlm_chan: TlmChan::new(),
+            prm_db: ParamDb::new(),
+            rg: RateGroups::new(),
+            health: Health::new(1, 3),
+            framer: Framer::new(),
+            deframer: Deframer::new(),
+            downlink: crate::flight::Downlink::default(),
+        }));
         topo.start();
         let run_op = topo.seq.base
             + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});

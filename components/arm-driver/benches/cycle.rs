@@ -4,18 +4,15 @@
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use arm_driver::model::WamModel;
-use arm_driver::{ArmDriver, ArmDriverCmd, ArmDriverEvent, ArmDriverTlm};
+use arm_driver::{ArmDriver, ArmDriverCmd};
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use kernel::Bus;
 use kernel::component::{CmdReply, CmdToken, Component, Slot};
-use kernel::{Bus, ChannelSet, EventSet};
 use std::time::Duration;
 use wam::{JointFeedback, JointTarget, N_JOINTS};
 
-const NT: usize = ArmDriverTlm::DEFS.len();
-const NE: usize = ArmDriverEvent::DEFS.len();
-
 fn cycle(c: &mut Criterion) {
-    let mut slot: Slot<ArmDriver, NT, NE> = Slot::new(ArmDriver::new(WamModel::nominal()), 0x1000);
+    let mut slot: Slot<ArmDriver> = Slot::new(ArmDriver::new(WamModel::nominal()), 0x1000);
     let mut bus = Bus::new();
     let q0 = [0.3, 0.7, -0.2, 1.5, 0.1, 0.4, -0.6];
     let mut seq = 0u64;

@@ -136,15 +136,26 @@ kernel::params! {
     }
 }
 
-/// Output ports of the arm driver.
-// Port values travel by copy through the outbox; boxing the state would allocate each cycle.
-#[allow(clippy::large_enum_variant)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ArmDriverOut {
-    /// To the hardware (port 0): the servo set-points, every cycle once a good feedback came.
-    Command(PortNum, JointCmd),
-    /// The arm state, every cycle, on ports 0 (F/T sensor), 1 (controller), 2 (registration).
-    State(PortNum, ArmState),
+kernel::ports! {
+    impl ArmDriver {
+        sched [schedule],
+        inputs {
+            /// The latest encoder reading (hardware side).
+            sync on_feedback: JointFeedback [1],
+            /// Where the joints should go (controller side).
+            sync on_target: JointTarget [1],
+        }
+        /// Output ports of the arm driver.
+        // Port values travel by copy through the outbox; boxing the state would allocate each cycle.
+        #[allow(clippy::large_enum_variant)]
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs ArmDriverOut {
+            /// To the hardware: the servo set-points, every cycle once a good feedback came.
+            Command: JointCmd [1],
+            /// The arm state, every cycle: 0 F/T sensor, 1 controller, 2 registration.
+            State: ArmState [3],
+        }
+    }
 }
 
 /// Number of `State` output ports.

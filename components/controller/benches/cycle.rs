@@ -44,7 +44,7 @@ fn cycle(c: &mut Criterion) {
         alpha_e: 0.1,
         valid: true,
     };
-    let mut slot: Slot<HybridController, 25, 19> = Slot::new(HybridController::new(model), 0x4000);
+    let mut slot: Slot<HybridController> = Slot::new(HybridController::new(model), 0x4000);
     let mut bus = Bus::new();
     let start = ControllerCmd::StartCut {
         speed_m_s: 0.0,
@@ -53,7 +53,7 @@ fn cycle(c: &mut Criterion) {
     let mut args = [0u8; 32];
     let n = start.encode_args(&mut args).unwrap();
     let mut k = 0u64;
-    let mut tick = |slot: &mut Slot<HybridController, 25, 19>, bus: &mut Bus| {
+    let mut tick = |slot: &mut Slot<HybridController>, bus: &mut Bus| {
         k += 1;
         bus.now = Time::from_micros(TimeBase::Sim, k * 1000);
         let (c, mut ctx) = slot.split(bus);

@@ -17,11 +17,28 @@ use wam::{
 /// The control period (s): the controller runs in the 1 kHz rate group and integrates with it.
 pub const PERIOD_S: f64 = 1e-3;
 
-/// Output ports of the controller.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ControllerOut {
-    /// The joint targets, every cycle once a valid arm state arrived.
-    Target(PortNum, JointTarget),
+kernel::ports! {
+    impl HybridController {
+        sched [schedule],
+        inputs {
+            /// The arm state (measured joints, poses, Jacobian).
+            sync on_arm_state: ArmState [1],
+            /// The contact wrench in the cutter frame.
+            sync on_wrench: Wrench [1],
+            /// The operator's motion to follow now.
+            sync on_motion: MotionSetpoint [1],
+            /// The registration's correction.
+            sync on_correction: Correction [1] optional,
+            /// The hardware's own dig-in report (if it has one).
+            sync on_dig_in: bool [1] optional,
+        }
+        /// Output ports of the controller.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs ControllerOut {
+            /// The joint targets, every cycle once a valid arm state arrived.
+            Target: JointTarget [1],
+        }
+    }
 }
 
 /// The parameter values in use.

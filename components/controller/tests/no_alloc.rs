@@ -4,12 +4,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use controller::model::WamModel;
-use controller::{
-    ControllerCmd, ControllerEvent, ControllerOut, ControllerTlm, HybridController, Mode,
-};
+use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
 use kernel::bus::Bus;
 use kernel::component::{Slot, run_command};
-use kernel::{ChannelSet, CommandSet, Component, EventSet, Time, TimeBase};
+use kernel::{CommandSet, Component, Time, TimeBase};
 use nalgebra::Vector3;
 use sim::driver::FlightView;
 use sim::{JointCommand, Scenario, Sim};
@@ -46,13 +44,8 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const NT: usize = 25;
-const NE: usize = 19;
-
 #[test]
 fn ten_seconds_of_cutting_allocate_nothing() {
-    assert_eq!(ControllerTlm::DEFS.len(), NT);
-    assert_eq!(ControllerEvent::DEFS.len(), NE);
     // The counter sees an allocation when there is one.
     COUNTING.store(true, Ordering::SeqCst);
     let v = std::hint::black_box(vec![1u8; 10]);
@@ -66,7 +59,7 @@ fn ten_seconds_of_cutting_allocate_nothing() {
     let mut sim = Sim::new(&sc).unwrap();
     let model = *sim.nominal_model();
     let mut view = FlightView::new(model, *sim.scaling(), *sim.tool_mass());
-    let mut slot: Slot<HybridController, NT, NE> = Slot::new(HybridController::new(model), 0x4000);
+    let mut slot: Slot<HybridController> = Slot::new(HybridController::new(model), 0x4000);
     let mut bus = Bus::new();
     let mut cmd = JointCommand {
         q: *sim.start_q(),

@@ -5,21 +5,18 @@
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use ft_sensor::model::{Jr3Scaling, ToolMass};
-use ft_sensor::{FtSensor, FtSensorEvent, FtSensorParam, FtSensorTlm};
+use ft_sensor::{FtSensor, FtSensorParam};
 use kernel::component::{Component, Slot, apply_param};
-use kernel::{Bus, ChannelSet, EventSet, ParamSet, Value};
+use kernel::{Bus, ParamSet, Value};
 use std::time::Duration;
 use wam::{ArmState, FtCounts};
-
-const NT: usize = FtSensorTlm::DEFS.len();
-const NE: usize = FtSensorEvent::DEFS.len();
 
 fn cycle(c: &mut Criterion) {
     let tool = ToolMass {
         mass_kg: 0.145,
         com_m: 0.03,
     };
-    let mut slot: Slot<FtSensor, NT, NE> =
+    let mut slot: Slot<FtSensor> =
         Slot::new(FtSensor::new(Jr3Scaling::jr3_default(), tool, 0.09), 0x1000);
     let mut bus = Bus::new();
     {

@@ -135,11 +135,22 @@ kernel::params! {
     }
 }
 
-/// Output ports of the F/T sensor.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum FtSensorOut {
-    /// The wrench at the tip in the cutter frame, every cycle: 0 controller, 1 registration.
-    Wrench(PortNum, Wrench),
+kernel::ports! {
+    impl FtSensor {
+        sched [schedule],
+        inputs {
+            /// The raw JR3 counts (hardware side).
+            sync on_counts: FtCounts [1],
+            /// The arm state (for the sensor's orientation and the tool's weight).
+            sync on_arm_state: ArmState [1],
+        }
+        /// Output ports of the F/T sensor.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs FtSensorOut {
+            /// The wrench at the tip in the cutter frame, every cycle: 0 controller, 1 registration.
+            Wrench: Wrench [2],
+        }
+    }
 }
 
 /// Number of `Wrench` output ports.

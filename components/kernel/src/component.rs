@@ -354,7 +354,10 @@ impl<C: Component> Slot<C> {
             throttle,
             base,
         } = self;
-        (comp, Ctx::new(*base, out, tlm.as_mut(), throttle.as_mut(), bus))
+        (
+            comp,
+            Ctx::new(*base, out, tlm.as_mut(), throttle.as_mut(), bus),
+        )
     }
 
     /// This instance's telemetry slots.

@@ -1,9 +1,12 @@
 //! The dictionary: a JSON document generated from a topology's static descriptors
 //! (never kept by hand) listing every command, event, telemetry channel and parameter of
-//! the deployment with its id, types and description; and the text form of events.
+//! the deployment with its id, types and description, every instance with its ports,
+//! every connection and the rate groups; the deployment drawn as a Graphviz graph; and the
+//! text form of events.
 
 use crate::defs::{INSTANCE_SPAN, PRM_SET_BASE, THROTTLE_CLEAR};
-use crate::topology::InstanceDef;
+use crate::ports::{ConnectionDef, PortRef};
+use crate::topology::{DeploymentDef, InstanceDef};
 use crate::value::Value;
 use serde_json::{Value as Json, json};
 
@@ -41,7 +44,150 @@ pub fn format_event(format: &str, args: &[Value]) -> String {
     out
 }
 
-/// The dictionary of a deployment named `name` with these instances, as JSON.
+/// `inst.port[n]`, as the dictionary writes one end of a connection.
+pub fn port_ref(p: &PortRef) -> String {
+    format!("{}.{}[{}]", p.instance, p.port, p.index)
+}
+
+/// The dictionary of a whole deployment, as JSON: [`to_json`] plus each instance's ports,
+/// the connections and the rate groups.
+pub fn deployment_json(d: &DeploymentDef) -> Json {
+    let mut j = to_json(d.name, d.instances);
+    if let Some(insts) = j.get_mut("instances").and_then(Json::as_array_mut) {
+        for (ij, inst) in insts.iter_mut().zip(d.instances) {
+            ij["inputs"] = inst
+                .inputs
+                .iter()
+                .map(|p| {
+                    json!({
+                        "name": p.name, "kind": p.kind.name(), "type": p.ty, "size": p.size,
+                        "sources": p.sources.name(), "queue_depth": p.depth,
+                        "description": p.doc.trim(),
+                    })
+                })
+                .collect();
+            ij["outputs"] = inst
+                .outputs
+                .iter()
+                .map(|p| json!({"name": p.name, "type": p.ty, "size": p.size, "description": p.doc.trim()}))
+                .collect();
+            ij["sched"] = json!(inst.sched);
+        }
+    }
+    j["connections"] = d
+        .connections
+        .iter()
+        .map(|c: &ConnectionDef| {
+            json!({
+                "from": port_ref(&c.from),
+                "to": port_ref(&c.to),
+                "kind": if c.queued { "async" } else { "sync" },
+                "feedback": c.feedback,
+            })
+        })
+        .collect();
+    j["base_period_us"] = json!(d.base_period_us);
+    j["rate_groups"] = d
+        .rate_groups
+        .iter()
+        .map(|g| {
+            let hz = 1e6 / (d.base_period_us as f64 * g.divisor as f64);
+            json!({
+                "divisor": g.divisor,
+                "rate_hz": hz,
+                "members": g.members.iter().map(|m| {
+                    if m.entry == "schedule" { m.instance.to_string() } else { format!("{}.{}", m.instance, m.entry) }
+                }).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    j
+}
+
+/// The deployment drawn as a Graphviz `dot` graph: one box per instance (its type and
+/// kind), grouped by rate group; one arrow per connection labelled with its ports (solid:
+/// sync call, dashed: async queue, red and dotted: feedback, delivered next cycle).
+pub fn to_dot(d: &DeploymentDef) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "digraph {} {{", d.name);
+    let _ = writeln!(
+        s,
+        "  rankdir=LR; fontname=\"Helvetica\"; labelloc=t; label=\"{} deployment: instances by rate group, connections by port\";",
+        d.name
+    );
+    let _ = writeln!(
+        s,
+        "  node [shape=box, style=\"rounded,filled\", fillcolor=\"#f4f4f4\", fontname=\"Helvetica\", fontsize=11];"
+    );
+    let _ = writeln!(s, "  edge [fontname=\"Helvetica\", fontsize=9];");
+    let node = |s: &mut String, inst: &InstanceDef| {
+        let fill = match inst.kind {
+            crate::ComponentKind::Passive => "#f4f4f4",
+            crate::ComponentKind::Queued => "#e3eefc",
+            crate::ComponentKind::Active => "#fde9cf",
+        };
+        let _ = writeln!(
+            s,
+            "    {} [label=\"{}\\n{} ({})\", fillcolor=\"{fill}\"];",
+            inst.name,
+            inst.name,
+            inst.ty.replace('"', "'"),
+            inst.kind.name()
+        );
+    };
+    let mut placed: Vec<&str> = Vec::new();
+    for (g, group) in d.rate_groups.iter().enumerate() {
+        let hz = 1e6 / (d.base_period_us as f64 * group.divisor as f64);
+        let _ = writeln!(s, "  subgraph cluster_{g} {{");
+        let _ = writeln!(s, "    label=\"{hz} Hz\"; style=dashed; color=\"#888888\";");
+        for m in group.members {
+            if placed.contains(&m.instance) {
+                continue;
+            }
+            if let Some(inst) = d.instances.iter().find(|i| i.name == m.instance) {
+                node(&mut s, inst);
+                placed.push(inst.name);
+            }
+        }
+        let _ = writeln!(s, "  }}");
+    }
+    let _ = writeln!(s, "  subgraph cluster_ports {{");
+    let _ = writeln!(s, "    label=\"called through ports only\"; style=dashed; color=\"#888888\";");
+    for inst in d.instances {
+        if !placed.contains(&inst.name) {
+            node(&mut s, inst);
+        }
+    }
+    let _ = writeln!(s, "  }}");
+    for c in d.connections {
+        let style = if c.feedback {
+            ", style=dotted, color=\"#c0392b\", fontcolor=\"#c0392b\""
+        } else if c.queued {
+            ", style=dashed"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            s,
+            "  {} -> {} [label=\"{}[{}] {} {}[{}]{}\"{style}];",
+            c.from.instance,
+            c.to.instance,
+            c.from.port,
+            c.from.index,
+            if c.queued { "=>" } else { "->" },
+            c.to.port,
+            c.to.index,
+            if c.feedback { " (feedback)" } else { "" },
+        );
+    }
+    let _ = writeln!(s, "}}");
+    s
+}
+
+/// The dictionary of a deployment named `name` with these instances, as JSON (commands,
+/// events, channels, parameters; [`deployment_json`] adds ports, connections and the
+/// schedule).
 pub fn to_json(name: &str, instances: &[InstanceDef]) -> Json {
     let mut commands = Vec::new();
     let mut events = Vec::new();

@@ -510,8 +510,7 @@ macro_rules! __input_check {
 #[macro_export]
 macro_rules! __sched_check {
     ($comp:ty, schedule) => {
-        let _: fn(&mut $comp, &mut $crate::Ctx<'_, $comp>) =
-            <$comp as $crate::Component>::schedule;
+        let _: fn(&mut $comp, &mut $crate::Ctx<'_, $comp>) = <$comp as $crate::Component>::schedule;
     };
     ($comp:ty, $phase:ident) => {
         let _: fn(&mut $comp, &mut $crate::Ctx<'_, $comp>) = <$comp>::$phase;

@@ -151,7 +151,6 @@ const fn check_locals_cmd(cmds: &[CommandDef]) {
     }
 }
 
-
 /// A message built at compile time (const fns cannot format).
 struct Msg {
     buf: [u8; 256],
@@ -262,7 +261,11 @@ pub const fn check_connection(
 ) {
     let head = Msg::new().s("topology: `").s(conn).s("`: ");
     match find_output(outs, port) {
-        None => head.s("the source has no output port `").s(port).s("`").fail(),
+        None => head
+            .s("the source has no output port `")
+            .s(port)
+            .s("`")
+            .fail(),
         Some(o) if sp >= outs[o].size => head
             .s("port number ")
             .n(sp)

@@ -100,11 +100,22 @@ kernel::params! {
     }
 }
 
-/// Output ports of the registration component.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum RegOut {
-    /// The correction, every cycle.
-    Correction(PortNum, Correction),
+kernel::ports! {
+    impl RegistrationComponent {
+        sched [schedule],
+        inputs {
+            /// The cutter pose (arm state from the arm driver).
+            sync on_arm_state: ArmState [1],
+            /// The contact wrench (from the F/T sensor).
+            sync on_wrench: Wrench [1],
+        }
+        /// Output ports of the registration component.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs RegOut {
+            /// The correction, every cycle.
+            Correction: Correction [1],
+        }
+    }
 }
 
 /// The registration component.

@@ -69,15 +69,24 @@ kernel::telemetry! {
 /// Truth telemetry is written on every this many steps (10: 100 Hz at the 1 kHz cycle).
 pub const TRUTH_EVERY: u64 = 10;
 
-/// Output ports of the simulator component.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum SimOut {
-    /// Encoder feedback, every cycle.
-    Feedback(PortNum, JointFeedback),
-    /// Raw F/T counts, every cycle.
-    Ft(PortNum, FtCounts),
-    /// The dig-in report, every cycle.
-    DigIn(PortNum, bool),
+kernel::ports! {
+    impl SimComponent {
+        sched [schedule],
+        inputs {
+            /// The arm driver's servo set-points for the next step.
+            sync on_joint_cmd: JointCmd [1],
+        }
+        /// Output ports of the simulator component.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs SimOut {
+            /// Encoder feedback, every cycle.
+            Feedback: JointFeedback [1],
+            /// Raw F/T counts, every cycle.
+            Ft: FtCounts [1],
+            /// The dig-in report, every cycle.
+            DigIn: bool [1],
+        }
+    }
 }
 
 /// The simulator component.

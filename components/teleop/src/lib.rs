@@ -6,7 +6,7 @@
 //! Segments come by command (`QUEUE_SEGMENT`) or on the async port `seg_in` (the ground
 //! link); late, malformed or too-fast ones are refused with an event and lose nothing else.
 
-use kernel::component::{AsyncPort, CmdReply, CmdToken, Ctx, PortNum};
+use kernel::component::{AsyncPort, CmdReply, CmdToken, Ctx};
 use kernel::{CmdStatus, Component, ComponentKind, Time};
 use serde::{Deserialize, Serialize};
 use wam::MotionSetpoint;
@@ -99,13 +99,24 @@ kernel::params! {
     }
 }
 
-/// Output ports of the teleop player.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum TeleopOut {
-    /// The motion to follow now, every cycle.
-    Motion(PortNum, MotionSetpoint),
-    /// The answer to a health ping (its key), on the ping's port.
-    Pong(PortNum, u32),
+kernel::ports! {
+    impl TeleopPlayer {
+        sched [schedule],
+        inputs {
+            /// Motion segments from the ground link.
+            async seg_in: Segment [1] depth(16) optional,
+            /// Health pings.
+            async ping_in: u32 [1] depth(2) optional,
+        }
+        /// Output ports of the teleop player.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        outputs TeleopOut {
+            /// The motion to follow now, every cycle.
+            Motion: MotionSetpoint [1],
+            /// The answer to a health ping (its key), on the ping's port.
+            Pong: u32 [1],
+        }
+    }
 }
 
 /// The teleop player.

@@ -4,6 +4,7 @@
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
 //!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
 //! flight dictionary
+//! flight topology --dot
 //! ```
 //!
 //! The last line printed is a JSON summary of the run.
@@ -14,7 +15,7 @@ use topology::run::{Options, run};
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary\n       flight topology --dot"
     );
     std::process::exit(2)
 }
@@ -37,6 +38,13 @@ fn main() {
             serde_json::to_string_pretty(&Flight::dictionary()).unwrap_or_default()
         );
         return;
+    }
+    if args.first().map(String::as_str) == Some("topology") {
+        if args.get(1).map(String::as_str) == Some("--dot") {
+            print!("{}", Flight::topology_dot());
+            return;
+        }
+        usage()
     }
     let mut scenario = None;
     let mut opts = Options::new("");

@@ -73,7 +73,10 @@ struct Member {
 fn keyword(input: ParseStream, kw: &str) -> syn::Result<Ident> {
     let id: Ident = input.parse()?;
     if id != kw {
-        return Err(syn::Error::new(id.span(), format!("topology: expected `{kw}`")));
+        return Err(syn::Error::new(
+            id.span(),
+            format!("topology: expected `{kw}`"),
+        ));
     }
     Ok(id)
 }
@@ -125,10 +128,7 @@ impl Parse for Topology {
                 } else {
                     None
                 };
-                let span = port
-                    .span()
-                    .join(dp.span())
-                    .unwrap_or_else(|| port.span());
+                let span = port.span().join(dp.span()).unwrap_or_else(|| port.span());
                 conns.push(Conn {
                     port,
                     sp,
@@ -267,7 +267,10 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 ),
             ));
         }
-        if let Some((_, other)) = bases.iter().find(|(x, _)| *x / INSTANCE_SPAN == b / INSTANCE_SPAN) {
+        if let Some((_, other)) = bases
+            .iter()
+            .find(|(x, _)| *x / INSTANCE_SPAN == b / INSTANCE_SPAN)
+        {
             errors.push(err(
                 inst.base.span(),
                 format!(
@@ -281,7 +284,11 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
 
     // Services.
     let mut service = |key: &str| -> Option<Ident> {
-        let found = t.services.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+        let found = t
+            .services
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.clone());
         if found.is_none() {
             errors.push(err(t.name.span(), format!("services: `{key}` is missing")));
         }
@@ -293,7 +300,13 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
     let prmdb = service("params");
     let rg = service("rate_groups");
     for (k, v) in &t.services {
-        let known = ["dispatcher", "event_log", "telemetry", "params", "rate_groups"];
+        let known = [
+            "dispatcher",
+            "event_log",
+            "telemetry",
+            "params",
+            "rate_groups",
+        ];
         if !known.contains(&k.to_string().as_str()) {
             errors.push(err(k.span(), format!("services: unknown service `{k}`")));
         }
@@ -310,7 +323,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
             format!("base period {period} us is not a whole fraction of a second"),
         ));
     }
-    let base_rate = if period == 0 { 0 } else { 1_000_000 / period };
+    let base_rate = 1_000_000u64.checked_div(period).unwrap_or(0);
     let mut group_of: BTreeMap<String, usize> = BTreeMap::new();
     let mut positions: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     let mut entries: BTreeMap<String, Vec<String>> = BTreeMap::new();
@@ -336,7 +349,10 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
         for m in &group.members {
             let name = m.inst.to_string();
             if !index.contains_key(&name) {
-                errors.push(err(m.inst.span(), format!("rate group {d}: no instance `{name}`")));
+                errors.push(err(
+                    m.inst.span(),
+                    format!("rate group {d}: no instance `{name}`"),
+                ));
                 continue;
             }
             if let Some(&other) = group_of.get(&name) {
@@ -433,7 +449,10 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
     let insts: Vec<&Ident> = t.instances.iter().map(|i| &i.name).collect();
     let tys: Vec<&Type> = t.instances.iter().map(|i| &i.ty).collect();
     let bases: Vec<&LitInt> = t.instances.iter().map(|i| &i.base).collect();
-    let inst_docs: Vec<String> = insts.iter().map(|i| format!("The `{i}` instance.")).collect();
+    let inst_docs: Vec<String> = insts
+        .iter()
+        .map(|i| format!("The `{i}` instance."))
+        .collect();
 
     // Feedback latches.
     let mut fb_fields = Vec::new();
