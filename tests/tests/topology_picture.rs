@@ -40,7 +40,10 @@ fn render(dot: &str) -> Option<String> {
 #[test]
 fn the_committed_topology_picture_is_current() {
     let dot = Flight::topology_dot();
-    let (dot_path, svg_path) = (docs().join("flight-topology.dot"), docs().join("flight-topology.svg"));
+    let (dot_path, svg_path) = (
+        docs().join("flight-topology.dot"),
+        docs().join("flight-topology.svg"),
+    );
     if std::env::var_os("UPDATE_TOPOLOGY").is_some() {
         std::fs::write(&dot_path, &dot).expect("write the .dot");
         if let Some(svg) = render(&dot) {
@@ -60,18 +63,29 @@ fn the_committed_topology_picture_is_current() {
     );
     // The picture shows every instance and every connection's ports.
     for inst in Flight::INSTANCES {
-        assert!(svg.contains(&format!(">{}</text>", inst.name)), "{} missing from the SVG", inst.name);
+        assert!(
+            svg.contains(&format!(">{}</text>", inst.name)),
+            "{} missing from the SVG",
+            inst.name
+        );
     }
     for c in Flight::CONNECTIONS {
-        assert!(svg.contains(&format!("{}[{}]", c.from.port, c.from.index)), "{:?} missing", c.from);
+        assert!(
+            svg.contains(&format!("{}[{}]", c.from.port, c.from.index)),
+            "{:?} missing",
+            c.from
+        );
     }
 }
 
 #[test]
 fn the_dot_draws_every_connection_with_its_kind() {
     let dot = Flight::topology_dot();
-    assert_eq!(dot.matches(" -> ").count() - dot.matches("] -> ").count(), Flight::CONNECTIONS.len(),
-        "one edge per connection");
+    assert_eq!(
+        dot.matches(" -> ").count() - dot.matches("] -> ").count(),
+        Flight::CONNECTIONS.len(),
+        "one edge per connection"
+    );
     let feedback = Flight::CONNECTIONS.iter().filter(|c| c.feedback).count();
     assert!(feedback > 0);
     assert_eq!(dot.matches("(feedback)").count(), feedback);

@@ -153,7 +153,10 @@ pub fn to_dot(d: &DeploymentDef) -> String {
         let _ = writeln!(s, "  }}");
     }
     let _ = writeln!(s, "  subgraph cluster_ports {{");
-    let _ = writeln!(s, "    label=\"called through ports only\"; style=dashed; color=\"#888888\";");
+    let _ = writeln!(
+        s,
+        "    label=\"called through ports only\"; style=dashed; color=\"#888888\";"
+    );
     for inst in d.instances {
         if !placed.contains(&inst.name) {
             node(&mut s, inst);

@@ -344,3 +344,27 @@ fn throttle_clear_reaches_the_components_thread() {
     run(&mut t, &mut clock, 20);
     assert_eq!(diag(&t), 4, "two more after the clear");
 }
+
+/// Run to completion holds for an active member too: in lockstep, what its thread sent is
+/// re-emitted and delivered before the next member runs.
+#[test]
+fn an_active_members_outputs_are_delivered_before_the_next_member_runs() {
+    let mut t = deployment(true);
+    let mut clock = SimClock::new();
+    let mut after_worker = 0u32;
+    for _ in 0..200 {
+        t.tick_traced(clock.now(), |t, member| {
+            assert_eq!(
+                t.undelivered(),
+                0,
+                "after {member}: messages left undelivered"
+            );
+            if member == "worker" {
+                after_worker += 1;
+            }
+        });
+        clock.step(1000);
+    }
+    assert_eq!(after_worker, 200);
+    assert!(t.collector.comp.got.len() >= 190, "the products came back");
+}

@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use kernel::svc::sequencer::{SeqErrorKind, SeqState, Sequencer};
-use kernel::{CmdStatus, Value};
+use kernel::{CmdStatus, Time, TimeBase, Value};
 
 fn postcard<T: serde::Serialize>(v: &T) -> Vec<u8> {
     postcard::to_allocvec(v).unwrap()
@@ -401,4 +401,38 @@ fn the_same_commands_give_bit_identical_downlink() {
         )
     };
     assert_eq!(run(), run());
+}
+
+/// Run to completion: everything a member sends (output ports, events, responses,
+/// parameter updates, and the telemetry service's packets) is delivered before the next
+/// member runs, for every member of every rate group, while commands, a sequence and
+/// telemetry flow.
+#[test]
+fn every_output_of_a_member_is_delivered_before_the_next_member_runs() {
+    let text = "R0 toy.SET 1\nR0.01 toy.GAIN_PRM_SET 2.5\nR0.02 toy.SPAM\nR0.02 toy.FAIL\n";
+    let mut d = deployment(Sequencer::from_text(text, TestDeployment::INSTANCES), None);
+    d.start();
+    d.send(SEQ_RUN, 1, &[]);
+    let mut checked = std::collections::BTreeMap::<&'static str, u64>::new();
+    for _ in 0..2000 {
+        let now = Time::from_micros(TimeBase::Sim, d.ticks * TestDeployment::BASE_PERIOD_US);
+        d.tick_traced(now, |t, member| {
+            assert_eq!(
+                t.undelivered(),
+                0,
+                "after {member} at tick {}: messages left undelivered",
+                t.ticks
+            );
+            *checked.entry(member).or_default() += 1;
+        });
+    }
+    // Every member of every group was checked, the telemetry service among them after
+    // ticks on which it packed.
+    for g in TestDeployment::RATE_GROUPS {
+        for m in g.members {
+            assert!(checked.contains_key(m.instance), "{} never ran", m.instance);
+        }
+    }
+    assert!(d.ground.comp.tlm_packets > 0, "telemetry went down");
+    assert!(!d.ground.comp.responses.is_empty(), "responses went down");
 }
