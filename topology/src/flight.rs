@@ -153,9 +153,8 @@ impl Flight {
         Self::INSTANCES
             .iter()
             .find_map(|i| {
-                i.events
-                    .iter()
-                    .find(|e| i.base + e.local == id)
+                id.checked_sub(i.base)
+                    .and_then(|l| i.event(l))
                     .map(|e| format!("{}.{}", i.name, kernel::dictionary::screaming(e.name)))
             })
             .unwrap_or_else(|| format!("{id:#x}"))

@@ -257,13 +257,65 @@ pub fn run_command<C: Component>(
         }
         Some(local) => match C::Cmd::decode(local, args) {
             Ok(cmd) => c.command(ctx, cmd, token),
-            Err(status) => CmdReply::Done(status),
+            Err(e) => {
+                if let Some(i) = e.arg {
+                    arg_invalid::<C>(ctx, opcode, local, i, args);
+                }
+                CmdReply::Done(e.status)
+            }
         },
     };
     if let CmdReply::Done(status) = reply {
         ctx.respond(token, status);
     }
     reply
+}
+
+/// Emits the kernel's `COMMAND_ARG_INVALID` event for argument `i` of command `local`.
+fn arg_invalid<C: Component>(ctx: &mut Ctx<'_, C>, opcode: u32, local: u32, i: u8, args: &[u8]) {
+    let Some(def) = C::Cmd::DEFS.iter().find(|d| d.local == local) else {
+        return;
+    };
+    let Some(arg) = def.args.get(usize::from(i)) else {
+        return;
+    };
+    let (lo, hi) = arg
+        .range
+        .map_or((f64::NAN, f64::NAN), |(a, b)| (a.as_f64(), b.as_f64()));
+    // The offending value, decoded again as the scalars before it (all ranged arguments
+    // are scalars; unranged ones before it are skipped by re-decoding the prefix).
+    let value = nth_scalar(def.args, usize::from(i), args).unwrap_or(f64::NAN);
+    let mut ev = crate::defs::EventArgs::new();
+    for v in [
+        crate::Value::U32(opcode),
+        crate::Value::U8(i),
+        crate::Value::F64(value),
+        crate::Value::F64(lo),
+        crate::Value::F64(hi),
+    ] {
+        let _ = ev.push(v);
+    }
+    let rec = EventRecord {
+        id: ctx.base + crate::defs::ARG_INVALID_EVENT,
+        severity: crate::defs::ARG_INVALID_DEF.severity,
+        time: ctx.bus.now,
+        args: ev,
+    };
+    ctx.bus.touch();
+    ctx.bus.events.push(rec);
+}
+
+/// The value of argument `n` of a command whose arguments before it are scalars, as f64.
+fn nth_scalar(defs: &[crate::ArgDef], n: usize, mut bytes: &[u8]) -> Option<f64> {
+    for (k, d) in defs.iter().enumerate() {
+        let ty = crate::value::ValueType::from_name(d.ty)?;
+        let (v, rest) = crate::defs::take_scalar(ty, bytes)?;
+        if k == n {
+            return Some(v.as_f64());
+        }
+        bytes = rest;
+    }
+    None
 }
 
 fn set_param_cmd<C: Component>(
@@ -278,6 +330,26 @@ fn set_param_cmd<C: Component>(
     let Some(value) = decode_scalar(def.ty, args) else {
         return CmdStatus::FormatError;
     };
+    if !value.in_range(&def.min, &def.max) {
+        let mut ev = crate::defs::EventArgs::new();
+        for v in [
+            crate::Value::U32(ctx.base + PRM_SET_BASE + index as u32),
+            crate::Value::U8(0),
+            crate::Value::F64(value.as_f64()),
+            crate::Value::F64(def.min.as_f64()),
+            crate::Value::F64(def.max.as_f64()),
+        ] {
+            let _ = ev.push(v);
+        }
+        ctx.bus.touch();
+        ctx.bus.events.push(EventRecord {
+            id: ctx.base + crate::defs::ARG_INVALID_EVENT,
+            severity: crate::defs::ARG_INVALID_DEF.severity,
+            time: ctx.bus.now,
+            args: ev,
+        });
+        return CmdStatus::ValidationError;
+    }
     match apply_param(c, ctx, index, value) {
         Ok(()) => {
             ctx.bus.params.push(ParamUpdate {

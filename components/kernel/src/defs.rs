@@ -94,13 +94,67 @@ impl Severity {
 }
 
 /// A named, typed argument of a command or an event.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArgDef {
     /// The argument's name.
     pub name: &'static str,
     /// The argument's Rust type, as written in the declaration.
     pub ty: &'static str,
+    /// The valid values, inclusive (scalar command arguments declared with a range):
+    /// checked by the generated decoding before the handler runs.
+    pub range: Option<(Value, Value)>,
+    /// The unit (empty if none).
+    pub unit: &'static str,
 }
+
+impl ArgDef {
+    /// An argument without a range or unit.
+    pub const fn new(name: &'static str, ty: &'static str) -> Self {
+        Self {
+            name,
+            ty,
+            range: None,
+            unit: "",
+        }
+    }
+}
+
+/// Why a command's arguments were refused before its handler ran.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ArgError {
+    /// The response status (FORMAT_ERROR, VALIDATION_ERROR, INVALID_OPCODE).
+    pub status: CmdStatus,
+    /// The argument outside its declared range (VALIDATION_ERROR), by position.
+    pub arg: Option<u8>,
+}
+
+impl ArgError {
+    /// A refusal with this status, naming no argument.
+    pub const fn status(status: CmdStatus) -> Self {
+        Self { status, arg: None }
+    }
+}
+
+/// The kernel's event, on every instance with commands, for an argument outside its
+/// declared range (local id in the reserved range).
+pub const ARG_INVALID_EVENT: u32 = 0x0E00;
+
+/// The descriptor of [`ARG_INVALID_EVENT`].
+pub const ARG_INVALID_DEF: EventDef = EventDef {
+    local: ARG_INVALID_EVENT,
+    name: "CommandArgInvalid",
+    severity: Severity::WarningLo,
+    format: "command {} refused: argument {} = {} outside {} ..= {}",
+    args: &[
+        ArgDef::new("opcode", "u32"),
+        ArgDef::new("arg", "u8"),
+        ArgDef::new("value", "f64"),
+        ArgDef::new("min", "f64"),
+        ArgDef::new("max", "f64"),
+    ],
+    throttle: 0,
+    doc: "A command argument was outside its declared range: the command was refused (VALIDATION_ERROR) and nothing else changed. `arg` is the argument's position; the dictionary names it.",
+};
 
 /// A command: its local opcode, name, arguments and description.
 #[derive(Clone, Copy, Debug)]
@@ -176,8 +230,9 @@ pub struct ParamDef {
 pub trait CommandSet: Sized {
     /// The commands' descriptors.
     const DEFS: &'static [CommandDef];
-    /// Decodes a command from its local opcode and postcard-encoded arguments.
-    fn decode(local: u32, args: &[u8]) -> Result<Self, CmdStatus>;
+    /// Decodes a command from its local opcode and postcard-encoded arguments, checking
+    /// each ranged argument against its declared range.
+    fn decode(local: u32, args: &[u8]) -> Result<Self, ArgError>;
     /// The command's local opcode.
     fn local(&self) -> u32;
     /// Encodes the arguments into `buf` (postcard); returns the length.
@@ -253,8 +308,8 @@ empty_set!(
 
 impl CommandSet for NoCommands {
     const DEFS: &'static [CommandDef] = &[];
-    fn decode(_: u32, _: &[u8]) -> Result<Self, CmdStatus> {
-        Err(CmdStatus::InvalidOpcode)
+    fn decode(_: u32, _: &[u8]) -> Result<Self, ArgError> {
+        Err(ArgError::status(CmdStatus::InvalidOpcode))
     }
     fn local(&self) -> u32 {
         match *self {}
@@ -297,11 +352,19 @@ impl ParamSet for NoParams {
 
 /// Decodes one postcard-encoded scalar of type `ty`, requiring that nothing follows it.
 pub fn decode_scalar(ty: ValueType, bytes: &[u8]) -> Option<Value> {
-    fn take<T: serde::de::DeserializeOwned + Into<Value>>(b: &[u8]) -> Option<Value> {
-        match postcard::take_from_bytes::<T>(b) {
-            Ok((v, [])) => Some(v.into()),
-            _ => None,
-        }
+    match take_scalar(ty, bytes) {
+        Some((v, [])) => Some(v),
+        _ => None,
+    }
+}
+
+/// Decodes one postcard-encoded scalar of type `ty` from the front of `bytes`; returns it
+/// and the bytes after it.
+pub fn take_scalar(ty: ValueType, bytes: &[u8]) -> Option<(Value, &[u8])> {
+    fn take<T: serde::de::DeserializeOwned + Into<Value>>(b: &[u8]) -> Option<(Value, &[u8])> {
+        postcard::take_from_bytes::<T>(b)
+            .ok()
+            .map(|(v, rest)| (v.into(), rest))
     }
     match ty {
         ValueType::Bool => take::<bool>(bytes),

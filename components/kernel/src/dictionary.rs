@@ -207,7 +207,17 @@ pub fn to_json(name: &str, instances: &[InstanceDef]) -> Json {
                 "name": format!("{}.{}", inst.name, screaming(c.name)),
                 "opcode": inst.base + c.local,
                 "component": inst.name,
-                "args": c.args.iter().map(|a| json!({"name": a.name, "type": a.ty})).collect::<Vec<_>>(),
+                "args": c.args.iter().map(|a| {
+                    let mut j = json!({"name": a.name, "type": a.ty});
+                    if let Some((lo, hi)) = a.range {
+                        j["min"] = json!(lo.as_f64());
+                        j["max"] = json!(hi.as_f64());
+                    }
+                    if !a.unit.is_empty() {
+                        j["unit"] = json!(a.unit);
+                    }
+                    j
+                }).collect::<Vec<_>>(),
                 "description": c.doc.trim(),
             }));
         }
@@ -241,7 +251,7 @@ pub fn to_json(name: &str, instances: &[InstanceDef]) -> Json {
                 "description": "Clears the throttles of this instance's events.",
             }));
         }
-        for e in inst.events {
+        for e in inst.all_events() {
             events.push(json!({
                 "name": format!("{}.{}", inst.name, screaming(e.name)),
                 "id": inst.base + e.local,
@@ -289,7 +299,7 @@ pub fn channel_name(instances: &[InstanceDef], id: u32) -> Option<String> {
 /// The dictionary name, severity and text of an event of these instances.
 pub fn event_text(instances: &[InstanceDef], e: &crate::bus::EventRecord) -> String {
     for i in instances {
-        if let Some(d) = i.events.iter().find(|d| i.base + d.local == e.id) {
+        if let Some(d) = e.id.checked_sub(i.base).and_then(|l| i.event(l)) {
             return format!(
                 "{} {} {}.{}: {}",
                 e.time.as_secs_f64(),

@@ -250,6 +250,7 @@ impl<C: Component> Harness<C> {
     pub fn event_name(&self, e: &EventRecord) -> &'static str {
         C::Event::DEFS
             .iter()
+            .chain(core::iter::once(&crate::defs::ARG_INVALID_DEF))
             .find(|d| self.base + d.local == e.id)
             .map_or("?", |d| d.name)
     }

@@ -5,20 +5,28 @@
 /// Declares a component's commands: `Variant = LOCAL_OPCODE { arg: Type, ... }`.
 ///
 /// Arguments are any serde types; they travel postcard-encoded. A command whose bytes do
-/// not decode as its argument types (or have bytes left over) is a `FORMAT_ERROR`.
+/// not decode as its argument types (or have bytes left over) is a `FORMAT_ERROR`. A scalar
+/// argument may declare its valid range and unit, `name: f64 [MIN, MAX, "unit"]`: the
+/// generated decoding refuses a value outside it (or NaN) with `VALIDATION_ERROR` and the
+/// kernel's `COMMAND_ARG_INVALID` event naming the argument's position, before the handler
+/// runs; the dictionary lists the range.
 ///
 /// ```
 /// kernel::commands! {
 ///     /// Commands of a toy component.
 ///     pub enum ToyCmd {
 ///         /// Sets the gain.
-///         SetGain = 0x00 { gain: f64 },
+///         SetGain = 0x00 { gain: f64 [0.0, 10.0, "V/V"] },
 ///         /// Resets the state.
 ///         Reset = 0x01 {},
 ///     }
 /// }
 /// use kernel::CommandSet;
 /// assert_eq!(ToyCmd::DEFS[0].args[0].name, "gain");
+/// assert_eq!(ToyCmd::DEFS[0].args[0].unit, "V/V");
+/// let mut buf = [0u8; 16];
+/// let too_big = kernel::__private::postcard::to_slice(&(11.0f64,), &mut buf).unwrap();
+/// assert_eq!(ToyCmd::decode(0, too_big).unwrap_err().arg, Some(0));
 /// ```
 #[macro_export]
 macro_rules! commands {
@@ -27,7 +35,9 @@ macro_rules! commands {
         $vis:vis enum $name:ident {
             $(
                 $(#[doc = $doc:literal])*
-                $variant:ident = $op:literal { $($arg:ident : $ty:ty),* $(,)? }
+                $variant:ident = $op:literal {
+                    $($arg:ident : $ty:ty $([$min:literal, $max:literal $(, $unit:literal)?])?),* $(,)?
+                }
             ),+ $(,)?
         }
     ) => {
@@ -45,21 +55,39 @@ macro_rules! commands {
                 $($crate::CommandDef {
                     local: $op,
                     name: stringify!($variant),
-                    args: &[$($crate::ArgDef { name: stringify!($arg), ty: stringify!($ty) }),*],
+                    args: &[$($crate::ArgDef {
+                        name: stringify!($arg),
+                        ty: stringify!($ty),
+                        range: $crate::__arg_range!($ty $(, $min, $max)?),
+                        unit: $crate::__first!($($($unit)?)? ""),
+                    }),*],
                     doc: concat!($($doc),*),
                 },)+
             ];
 
-            fn decode(local: u32, args: &[u8]) -> ::core::result::Result<Self, $crate::CmdStatus> {
+            #[allow(unused_mut, unused_assignments, unused_variables)]
+            fn decode(local: u32, args: &[u8]) -> ::core::result::Result<Self, $crate::defs::ArgError> {
                 $(
                     if local == $op {
                         return match $crate::__private::postcard::take_from_bytes::<($($ty,)*)>(args) {
-                            Ok((($($arg,)*), rest)) if rest.is_empty() => Ok(Self::$variant { $($arg),* }),
-                            _ => Err($crate::CmdStatus::FormatError),
+                            Ok((($($arg,)*), rest)) if rest.is_empty() => {
+                                let mut i: u8 = 0;
+                                $(
+                                    if !$crate::__arg_in_range!($arg, $ty $(, $min, $max)?) {
+                                        return Err($crate::defs::ArgError {
+                                            status: $crate::CmdStatus::ValidationError,
+                                            arg: Some(i),
+                                        });
+                                    }
+                                    i += 1;
+                                )*
+                                Ok(Self::$variant { $($arg),* })
+                            }
+                            _ => Err($crate::defs::ArgError::status($crate::CmdStatus::FormatError)),
                         };
                     }
                 )+
-                Err($crate::CmdStatus::InvalidOpcode)
+                Err($crate::defs::ArgError::status($crate::CmdStatus::InvalidOpcode))
             }
 
             fn local(&self) -> u32 {
@@ -77,6 +105,33 @@ macro_rules! commands {
             }
         }
     };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __arg_range {
+    ($ty:ty) => {
+        None
+    };
+    ($ty:ty, $min:literal, $max:literal) => {
+        Some((
+            $crate::value::ConstValue::<$ty>($min).value(),
+            $crate::value::ConstValue::<$ty>($max).value(),
+        ))
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __arg_in_range {
+    ($arg:ident, $ty:ty) => {
+        true
+    };
+    ($arg:ident, $ty:ty, $min:literal, $max:literal) => {{
+        let (lo, hi): ($ty, $ty) = ($min, $max);
+        // NaN compares false both ways: refused.
+        $arg >= lo && $arg <= hi
+    }};
 }
 
 /// Declares a component's events:
@@ -125,7 +180,7 @@ macro_rules! events {
                     name: stringify!($variant),
                     severity: $crate::Severity::$sev,
                     format: $fmt,
-                    args: &[$($crate::ArgDef { name: stringify!($arg), ty: stringify!($ty) }),*],
+                    args: &[$($crate::ArgDef::new(stringify!($arg), stringify!($ty))),*],
                     throttle: 0 $(+ $thr)?,
                     doc: concat!($($doc),*),
                 },)+

@@ -67,6 +67,40 @@ pub struct InstanceDef {
     pub sched: &'static [&'static str],
 }
 
+impl InstanceDef {
+    /// The event with local id `local`: one of the component's, or the kernel's
+    /// `COMMAND_ARG_INVALID` that every instance with commands can emit.
+    pub fn event(&self, local: u32) -> Option<&'static EventDef> {
+        let own = self.events;
+        let mut i = 0;
+        while i < own.len() {
+            if own[i].local == local {
+                return Some(&own[i]);
+            }
+            i += 1;
+        }
+        if local == crate::defs::ARG_INVALID_EVENT && self.has_commands() {
+            return Some(&crate::defs::ARG_INVALID_DEF);
+        }
+        None
+    }
+
+    /// Whether the instance takes commands (its own or `PRM_SET`s).
+    pub const fn has_commands(&self) -> bool {
+        !self.commands.is_empty() || !self.params.is_empty()
+    }
+
+    /// Every event this instance can emit: its own, then the kernel's.
+    pub fn all_events(&self) -> impl Iterator<Item = &'static EventDef> {
+        let kernel: &'static [EventDef] = if !self.has_commands() {
+            &[]
+        } else {
+            core::slice::from_ref(&crate::defs::ARG_INVALID_DEF)
+        };
+        self.events.iter().chain(kernel.iter())
+    }
+}
+
 /// Checks a deployment at compile time (the `topology!` macro calls it in a `const`):
 /// base ids are spaced so that no two instances share an opcode or id, local ids are below
 /// the kernel's reserved range and unique within each component, and events fit.

@@ -58,6 +58,24 @@ pub enum ValueType {
 }
 
 impl ValueType {
+    /// The type named `name` (its Rust name), if it is a scalar.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "bool" => Self::Bool,
+            "u8" => Self::U8,
+            "u16" => Self::U16,
+            "u32" => Self::U32,
+            "u64" => Self::U64,
+            "i8" => Self::I8,
+            "i16" => Self::I16,
+            "i32" => Self::I32,
+            "i64" => Self::I64,
+            "f32" => Self::F32,
+            "f64" => Self::F64,
+            _ => return None,
+        })
+    }
+
     /// The Rust name of the type, as in the dictionary.
     pub const fn name(self) -> &'static str {
         match self {
@@ -177,8 +195,19 @@ pub trait Scalar: Copy + Into<Value> {
     fn from_value(v: &Value) -> Option<Self>;
 }
 
+/// A scalar on its way to a [`Value`] in a const context (for generated descriptors that
+/// only know the scalar's type as a type, e.g. `ConstValue::<f64>(1.0).value()`).
+#[doc(hidden)]
+pub struct ConstValue<T>(pub T);
+
 macro_rules! scalar {
     ($($t:ty => $v:ident),* $(,)?) => {$(
+        impl ConstValue<$t> {
+            /// The value.
+            pub const fn value(self) -> Value {
+                Value::$v(self.0)
+            }
+        }
         impl From<$t> for Value {
             fn from(x: $t) -> Self {
                 Value::$v(x)

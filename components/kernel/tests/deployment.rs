@@ -172,6 +172,38 @@ fn out_of_range_and_malformed_arguments_are_refused_without_effect() {
     assert_eq!(d.toy.comp.gain, 2.0);
     d.run(100);
     assert_eq!(d.ground_tlm("cmd_disp.ERRORS"), Some(Value::U32(6)));
+    // Each value out of its declared range is named: the command, the argument's
+    // position, the value and the range (the dictionary names the argument).
+    let invalid = d.ground_events_named("toy.COMMAND_ARG_INVALID");
+    assert_eq!(invalid.len(), 3, "events: {:?}", d.ground_events());
+    assert_eq!(
+        &invalid[0].args[..],
+        &[
+            Value::U32(TOY_SET),
+            Value::U8(0),
+            Value::F64(500.0),
+            Value::F64(0.0),
+            Value::F64(100.0)
+        ]
+    );
+    assert_eq!(invalid[1].args[0], Value::U32(TOY_GAIN_SET));
+    assert_eq!(invalid[1].args[2], Value::F64(20.0));
+    assert_eq!(
+        (invalid[1].args[3], invalid[1].args[4]),
+        (Value::F64(0.0), Value::F64(10.0))
+    );
+    assert!(
+        invalid[2].args[2].as_f64().is_nan(),
+        "NaN is reported as NaN"
+    );
+    let dict = kernel::dictionary::to_json("T", TestDeployment::INSTANCES);
+    let set = dict["commands"]
+        .as_array()
+        .and_then(|c| c.iter().find(|c| c["name"] == "toy.SET"))
+        .expect("toy.SET in the dictionary");
+    assert_eq!(set["args"][0]["min"], 0.0);
+    assert_eq!(set["args"][0]["max"], 100.0);
+    assert_eq!(set["args"][0]["unit"], "counts");
 }
 
 #[test]

@@ -21,7 +21,7 @@ kernel::commands! {
     /// Commands of the toy.
     pub enum ToyCmd {
         /// Sets the value (at most 100).
-        Set = 0x00 { value: u32 },
+        Set = 0x00 { value: u32 [0, 100, "counts"] },
         /// Always fails while executing.
         Fail = 0x01 {},
         /// Never answers (left pending).
@@ -129,7 +129,6 @@ impl Component for Toy {
 
     fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: ToyCmd, token: CmdToken) -> CmdReply {
         match cmd {
-            ToyCmd::Set { value } if value > 100 => CmdReply::Done(CmdStatus::ValidationError),
             ToyCmd::Set { value } => {
                 self.value = value;
                 self.sets += 1;
@@ -399,7 +398,7 @@ impl TestDeployment {
     /// The dictionary name (`instance.EVENT`) of an event record.
     pub fn event_name(e: &EventRecord) -> String {
         for i in Self::INSTANCES {
-            if let Some(d) = i.events.iter().find(|d| i.base + d.local == e.id) {
+            if let Some(d) = e.id.checked_sub(i.base).and_then(|l| i.event(l)) {
                 return format!("{}.{}", i.name, kernel::dictionary::screaming(d.name));
             }
         }
