@@ -3,12 +3,13 @@
 //! targets, run once per 1 kHz cycle in [`Component::schedule`].
 
 use crate::defs::{
-    Cause, ControllerCmd, ControllerEvent, ControllerParam, ControllerTlm, DigInSource, Mode,
+    Cause, ControllerCmd, ControllerEvent, ControllerParam, ControllerParams, ControllerTlm,
+    DigInSource, Mode,
 };
 use crate::law::{ForceGains, ForceLaw, ForceProfile, fixture, limit_rates, null_space};
 use crate::model::{Pose, WamModel, pose_error, rate_solve};
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
-use kernel::{CmdStatus, Component, ComponentKind, ParamSet};
+use kernel::{CmdStatus, Component, ComponentKind};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3, Vector6};
 use wam::{
     ArmState, Correction, JointTarget, Joints, MotionSetpoint, N_JOINTS, Wrench, all_finite,
@@ -41,110 +42,14 @@ kernel::ports! {
     }
 }
 
-/// The parameter values in use.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Params {
-    kp: f64,
-    ki: f64,
-    integral_limit: f64,
-    max_normal_speed: f64,
-    ff_stiffness: f64,
-    force_limit: f64,
-    contact_threshold: f64,
-    contact_lost_force: f64,
-    contact_lost_time: f64,
-    approach_speed: f64,
-    approach_max: f64,
-    retract_speed: f64,
-    retract_distance: f64,
-    fixture_k: f64,
-    fixture_half_width: f64,
-    max_cut_speed: f64,
-    max_yaw_rate: f64,
-    max_corr_rate: f64,
-    pose_gain: f64,
-    dls_damping: f64,
-    comfort_gain: f64,
-    limit_gain: f64,
-    limit_zone: f64,
-    limit_margin: f64,
-    max_joint_speed: f64,
-    mu: f64,
-    fc: f64,
-    dig_in_margin: f64,
-    dig_in_time: f64,
-    stall_ratio: f64,
-    stall_min_speed: f64,
-    stall_force_rise: f64,
-    stall_time: f64,
-    jog_speed: f64,
-    jog_max: f64,
-    max_pose_err: f64,
-    max_rot_err: f64,
-}
-
-impl Params {
-    fn apply(&mut self, p: ControllerParam) {
-        use ControllerParam as P;
-        match p {
-            P::ForceKp(v) => self.kp = v,
-            P::ForceKi(v) => self.ki = v,
-            P::IntegralLimit(v) => self.integral_limit = v,
-            P::MaxNormalSpeed(v) => self.max_normal_speed = v,
-            P::FfStiffness(v) => self.ff_stiffness = v,
-            P::ForceLimit(v) => self.force_limit = v,
-            P::ContactThreshold(v) => self.contact_threshold = v,
-            P::ContactLostForce(v) => self.contact_lost_force = v,
-            P::ContactLostTime(v) => self.contact_lost_time = v,
-            P::ApproachSpeed(v) => self.approach_speed = v,
-            P::ApproachMaxDistance(v) => self.approach_max = v,
-            P::RetractSpeed(v) => self.retract_speed = v,
-            P::RetractDistance(v) => self.retract_distance = v,
-            P::FixtureStiffness(v) => self.fixture_k = v,
-            P::FixtureHalfWidth(v) => self.fixture_half_width = v,
-            P::MaxCutSpeed(v) => self.max_cut_speed = v,
-            P::MaxYawRate(v) => self.max_yaw_rate = v,
-            P::MaxCorrectionRate(v) => self.max_corr_rate = v,
-            P::PoseGain(v) => self.pose_gain = v,
-            P::DlsDamping(v) => self.dls_damping = v,
-            P::ComfortGain(v) => self.comfort_gain = v,
-            P::LimitGain(v) => self.limit_gain = v,
-            P::LimitZone(v) => self.limit_zone = v,
-            P::LimitMargin(v) => self.limit_margin = v,
-            P::MaxJointSpeed(v) => self.max_joint_speed = v,
-            P::FrictionMu(v) => self.mu = v,
-            P::FrictionFc(v) => self.fc = v,
-            P::DigInMargin(v) => self.dig_in_margin = v,
-            P::DigInTime(v) => self.dig_in_time = v,
-            P::StallRatio(v) => self.stall_ratio = v,
-            P::StallMinSpeed(v) => self.stall_min_speed = v,
-            P::StallForceRise(v) => self.stall_force_rise = v,
-            P::StallTime(v) => self.stall_time = v,
-            P::JogSpeed(v) => self.jog_speed = v,
-            P::JogMax(v) => self.jog_max = v,
-            P::MaxPoseError(v) => self.max_pose_err = v,
-            P::MaxOrientationError(v) => self.max_rot_err = v,
-        }
-    }
-
-    fn defaults() -> Self {
-        let mut p = Params::default();
-        for (i, d) in ControllerParam::DEFS.iter().enumerate() {
-            if let Some(v) = ControllerParam::from_value(i, &d.default) {
-                p.apply(v);
-            }
-        }
-        p
-    }
-
-    fn gains(&self) -> ForceGains {
-        ForceGains {
-            kp: self.kp,
-            ki: self.ki,
-            integral_limit: self.integral_limit,
-            max_speed: self.max_normal_speed,
-            ff_stiffness: self.ff_stiffness,
-        }
+/// The force law's gains, from the parameters.
+fn gains(p: &ControllerParams) -> ForceGains {
+    ForceGains {
+        kp: p.force_kp,
+        ki: p.force_ki,
+        integral_limit: p.integral_limit,
+        max_speed: p.max_normal_speed,
+        ff_stiffness: p.ff_stiffness,
     }
 }
 
@@ -173,7 +78,7 @@ struct CycleTlm {
 pub struct HybridController {
     model: WamModel,
     limits: [(f64, f64); N_JOINTS],
-    p: Params,
+    p: ControllerParams,
     // Latest inputs.
     arm: ArmState,
     arm_seen: bool,
@@ -238,7 +143,7 @@ impl HybridController {
     /// A controller using `model` (the nominal kinematic model) with every parameter at its
     /// default, in IDLE, desired force 5 N, correction enabled.
     pub fn new(model: WamModel) -> Self {
-        let p = Params::defaults();
+        let p = ControllerParams::DEFAULTS;
         let mut limits = [(0.0, 0.0); N_JOINTS];
         for (l, m) in limits.iter_mut().zip(model.limits.iter()) {
             *l = (m.min, m.max);
@@ -450,7 +355,7 @@ impl HybridController {
             dig = Some(DigInSource::Reported);
         }
         if self.mode == Mode::Cutting {
-            if ft > p.mu * fn_.max(0.0) + p.fc + p.dig_in_margin {
+            if ft > p.friction_mu * fn_.max(0.0) + p.friction_fc + p.dig_in_margin {
                 self.friction_s += PERIOD_S;
             } else {
                 self.friction_s = 0.0;
@@ -556,7 +461,7 @@ impl HybridController {
                     self.set_mode(ctx, Mode::Cutting, Cause::Contact);
                     return self.twist(ctx, fn_, w_ok);
                 }
-                if self.approach_dist >= p.approach_max {
+                if self.approach_dist >= p.approach_max_distance {
                     ctx.event(ControllerEvent::ApproachFailed {
                         distance_m: self.approach_dist,
                     });
@@ -587,7 +492,7 @@ impl HybridController {
                     return (v, w);
                 }
                 let (fd, fd_rate) = self.profile.at(ctx.now().as_secs_f64());
-                let st = self.force.step(&p.gains(), fd - fn_, fd_rate, PERIOD_S);
+                let st = self.force.step(&gains(&p), fd - fn_, fd_rate, PERIOD_S);
                 self.tlm.integral_term = st.integral_term;
                 v.z = st.vz;
                 v.x = self.commanded_vx();
@@ -599,13 +504,13 @@ impl HybridController {
                 let yc = self.r_mat().column(1).into_owned();
                 let lateral = (self.p_cmd - self.line_p0).dot(&yc);
                 self.tlm.lateral = lateral;
-                v.y = fixture(lateral, vy_op, self.half_width, p.fixture_k)
+                v.y = fixture(lateral, vy_op, self.half_width, p.fixture_stiffness)
                     .clamp(-p.max_cut_speed, p.max_cut_speed);
                 if self.motion.active {
                     w.z = self.motion.yaw_rate.clamp(-p.max_yaw_rate, p.max_yaw_rate);
                 }
                 if self.correction_enabled && self.corr.valid {
-                    let m = p.max_corr_rate;
+                    let m = p.max_correction_rate;
                     w.x = self.corr.omega.x.clamp(-m, m);
                     w.y = self.corr.omega.y.clamp(-m, m);
                     self.tlm.corr = [w.x, w.y];
@@ -635,14 +540,14 @@ impl HybridController {
         let mut e = pose_error(&self.commanded_pose(), &fr.tip);
         // No windup of the commanded pose when the joints cannot follow (limits, speed).
         let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-        if ep > p.max_pose_err || er > p.max_rot_err {
+        if ep > p.max_pose_error || er > p.max_orientation_error {
             self.pose_limited = Some((ep, er));
-            if ep > p.max_pose_err {
-                let dp = e.fixed_rows::<3>(0) * (p.max_pose_err / ep);
+            if ep > p.max_pose_error {
+                let dp = e.fixed_rows::<3>(0) * (p.max_pose_error / ep);
                 self.p_cmd = fr.tip.p + dp;
             }
-            if er > p.max_rot_err {
-                let dr = e.fixed_rows::<3>(3) * (p.max_rot_err / er);
+            if er > p.max_orientation_error {
+                let dr = e.fixed_rows::<3>(3) * (p.max_orientation_error / er);
                 self.r_cmd = UnitQuaternion::from_scaled_axis(dr) * quat_of(&fr.tip.r);
             }
             e = pose_error(&self.commanded_pose(), &fr.tip);

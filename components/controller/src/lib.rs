@@ -32,5 +32,6 @@ pub mod model {
 
 pub use controller::{ControllerOut, HybridController};
 pub use defs::{
-    Cause, ControllerCmd, ControllerEvent, ControllerParam, ControllerTlm, DigInSource, Mode,
+    Cause, ControllerCmd, ControllerEvent, ControllerParam, ControllerParams, ControllerTlm,
+    DigInSource, Mode,
 };

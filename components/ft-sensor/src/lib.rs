@@ -39,15 +39,11 @@ pub mod model {
     pub use wam::kinematics::ToolTransform;
 }
 
-use filter::{CUTOFF_RANGE_HZ, LowPass, N_CH, Order};
+use filter::{LowPass, N_CH, Order};
 use model::{COUNTS_FULL_SCALE, Jr3Scaling, ToolMass, ToolTransform};
 
 /// The component's cycle (s): it runs in the 1 kHz rate group.
 pub const CYCLE_S: f64 = 1e-3;
-/// Allowed tool masses (kg) for `SET_TOOL`.
-pub const MASS_RANGE_KG: (f64, f64) = (0.0, 5.0);
-/// Allowed centres of mass along the sensor z (m) for `SET_TOOL`.
-pub const COM_RANGE_M: (f64, f64) = (-0.5, 0.5);
 /// The cutoff before any parameter or command sets one (Hz).
 pub const DEFAULT_CUTOFF_HZ: f64 = 30.0;
 
@@ -58,11 +54,9 @@ kernel::commands! {
         /// bias; answers OK when done (the reading is then zero), EXECUTION_ERROR if the data
         /// are bad now or go bad meanwhile, BUSY if a tare is under way. Tare in free air.
         Tare = 0x00 {},
-        /// Sets the low-pass cutoff (0.1 ..= 200 Hz; the order is the FILTER_ORDER parameter).
-        SetFilter = 0x01 { cutoff_hz: f64 },
-        /// Sets the tool's mass (0 ..= 5 kg) and its centre of mass along the sensor z
-        /// (-0.5 ..= 0.5 m), for the weight compensation.
-        SetTool = 0x02 { mass_kg: f64, com_m: f64 },
+        /// Sets the tool's mass and its centre of mass along the sensor z, for the weight
+        /// compensation.
+        SetTool = 0x02 { mass_kg: f64 [0.0, 5.0, "kg"], com_m: f64 [-0.5, 0.5, "m"] },
     }
 }
 
@@ -123,7 +117,7 @@ kernel::telemetry! {
 kernel::params! {
     /// Parameters of the F/T sensor.
     pub enum FtSensorParam {
-        /// The low-pass cutoff at start-up (SET_FILTER changes it at run time).
+        /// The low-pass cutoff (FILTER_CUTOFF_HZ_PRM_SET changes it at run time).
         FilterCutoffHz = 0x00: f64 = 30.0, range(0.1, 200.0) in "Hz",
         /// The low-pass order: 1 (first order) or 2 (second-order Butterworth).
         FilterOrder = 0x01: u8 = 1, range(1, 2),
@@ -533,24 +527,8 @@ impl Component for FtSensor {
                 });
                 CmdReply::Pending
             }
-            FtSensorCmd::SetFilter { cutoff_hz } => {
-                let ok = cutoff_hz >= CUTOFF_RANGE_HZ.0 && cutoff_hz <= CUTOFF_RANGE_HZ.1;
-                let order = self.filter.order();
-                if !(ok && self.filter.set(order, cutoff_hz)) {
-                    return CmdReply::Done(CmdStatus::ValidationError);
-                }
-                ctx.event(FtSensorEvent::FilterSet {
-                    cutoff_hz,
-                    order: order as u8,
-                });
-                CmdReply::Done(CmdStatus::Ok)
-            }
             FtSensorCmd::SetTool { mass_kg, com_m } => {
-                let ok_m = mass_kg >= MASS_RANGE_KG.0 && mass_kg <= MASS_RANGE_KG.1;
-                let ok_c = com_m >= COM_RANGE_M.0 && com_m <= COM_RANGE_M.1;
-                if !(ok_m && ok_c) {
-                    return CmdReply::Done(CmdStatus::ValidationError);
-                }
+                // The ranges are checked by the generated decoding.
                 self.tool = ToolMass { mass_kg, com_m };
                 ctx.event(FtSensorEvent::ToolSet { mass_kg, com_m });
                 CmdReply::Done(CmdStatus::Ok)
@@ -558,19 +536,33 @@ impl Component for FtSensor {
         }
     }
 
-    fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: FtSensorParam) -> Result<(), CmdStatus> {
+    fn set_param(&mut self, ctx: &mut Ctx<'_, Self>, p: FtSensorParam) -> Result<(), CmdStatus> {
         match p {
             FtSensorParam::FilterCutoffHz(fc) => {
                 let order = self.filter.order();
+                let changed = fc.to_bits() != self.filter.cutoff_hz().to_bits();
                 if !self.filter.set(order, fc) {
                     return Err(CmdStatus::ValidationError);
+                }
+                if changed {
+                    ctx.event(FtSensorEvent::FilterSet {
+                        cutoff_hz: fc,
+                        order: order as u8,
+                    });
                 }
             }
             FtSensorParam::FilterOrder(o) => {
                 let order = Self::order_of(o).ok_or(CmdStatus::ValidationError)?;
                 let fc = self.filter.cutoff_hz();
+                let changed = order != self.filter.order();
                 if !self.filter.set(order, fc) {
                     return Err(CmdStatus::ValidationError);
+                }
+                if changed {
+                    ctx.event(FtSensorEvent::FilterSet {
+                        cutoff_hz: fc,
+                        order: order as u8,
+                    });
                 }
             }
             FtSensorParam::StaleCycles(n) => self.stale_limit = n,

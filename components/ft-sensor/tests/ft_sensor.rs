@@ -211,7 +211,7 @@ fn in_free_air_the_reading_is_zero_in_any_orientation() {
         }
         r.r = sensor_r(&q);
         // Prime the filter afresh each time (the orientation jumps).
-        r.h.command(FtSensorCmd::SetFilter { cutoff_hz: 200.0 });
+        r.h.set_param("FilterCutoffHz", Value::F64(200.0));
         for _ in 0..20 {
             r.free();
         }
@@ -270,7 +270,7 @@ fn tare_pends_then_answers_ok_and_zeroes_the_reading() {
     assert_wrench(&w, Vector3::zeros(), Vector3::zeros());
     // A load now reads as itself.
     r.r = sensor_r(&Q_B);
-    r.h.command(FtSensorCmd::SetFilter { cutoff_hz: 200.0 });
+    r.h.set_param("FilterCutoffHz", Value::F64(200.0));
     let mut w = r.free();
     for _ in 0..20 {
         w = r.cycle(Vector3::new(0.0, 0.0, 5.0), Vector3::zeros());
@@ -489,8 +489,8 @@ fn cycles_to_63_percent(r: &mut Rig) -> (usize, Vec<f64>) {
 fn first_order_step_response_reaches_63_percent_at_its_time_constant() {
     let mut r = Rig::new();
     assert_eq!(
-        r.h.command(FtSensorCmd::SetFilter { cutoff_hz: 10.0 }),
-        Some(CmdStatus::Ok)
+        r.h.set_param("FilterCutoffHz", Value::F64(10.0)),
+        CmdStatus::Ok
     );
     r.h.assert_event("FilterSet");
     let tau_cycles = 1.0 / (2.0 * std::f64::consts::PI * 10.0) / 1e-3; // 15.9
@@ -505,8 +505,8 @@ fn second_order_step_response_matches_the_analogue_butterworth() {
     let mut r = Rig::new();
     assert_eq!(r.h.set_param("FilterOrder", Value::U8(2)), CmdStatus::Ok);
     assert_eq!(
-        r.h.command(FtSensorCmd::SetFilter { cutoff_hz: 5.0 }),
-        Some(CmdStatus::Ok)
+        r.h.set_param("FilterCutoffHz", Value::F64(5.0)),
+        CmdStatus::Ok
     );
     assert_eq!(r.h.assert_event("FilterSet").args[1], Value::U8(2));
     // Analogue 2nd-order Butterworth step: zeta = 1/sqrt 2, wn = 2 pi fc.
@@ -533,18 +533,18 @@ fn second_order_step_response_matches_the_analogue_butterworth() {
 }
 
 #[test]
-fn set_filter_and_set_tool_validate_their_arguments() {
+fn the_filter_parameters_and_set_tool_validate_their_values() {
     let mut r = Rig::new();
     for bad in [f64::NAN, 0.0, 0.05, -5.0, 200.5, f64::INFINITY] {
         assert_eq!(
-            r.h.command(FtSensorCmd::SetFilter { cutoff_hz: bad }),
-            Some(CmdStatus::ValidationError),
+            r.h.set_param("FilterCutoffHz", Value::F64(bad)),
+            CmdStatus::ValidationError,
             "{bad}"
         );
     }
     assert_eq!(
-        r.h.command(FtSensorCmd::SetFilter { cutoff_hz: 200.0 }),
-        Some(CmdStatus::Ok)
+        r.h.set_param("FilterCutoffHz", Value::F64(200.0)),
+        CmdStatus::Ok
     );
     r.free();
     assert_eq!(r.h.tlm_f64("CutoffHz"), 200.0);
@@ -584,7 +584,7 @@ fn set_tool_changes_the_weight_compensation() {
         com_m: 0.03,
     };
     let mut r = Rig::with(FtSensor::new(Jr3Scaling::jr3_default(), light, TIP_M));
-    r.h.command(FtSensorCmd::SetFilter { cutoff_hz: 200.0 });
+    r.h.set_param("FilterCutoffHz", Value::F64(200.0));
     r.r = sensor_r(&Q_B);
     let w = r.free();
     assert!(w.f.norm() > 5.0, "wrong tool: the weight shows {:?}", w.f);

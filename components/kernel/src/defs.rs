@@ -269,6 +269,30 @@ pub trait ChannelSet {
 }
 
 /// A component's parameters (implemented by [`params!`](crate::params)).
+///
+/// `params!` declares each parameter once: its local id, type, default, range and unit.
+/// It generates the parameter enum (what `PRM_SET` hands the component's `set_param`,
+/// after checking type and range), the descriptors, and the component's typed parameter
+/// struct, named after the enum with an `s`, with the declared defaults:
+///
+/// ```
+/// kernel::params! {
+///     /// Parameters of a toy component.
+///     pub enum ToyParam {
+///         /// The gain.
+///         Gain = 0x00: f64 = 1.0, range(0.0, 10.0),
+///         /// The offset.
+///         OffsetN = 0x01: f64 = -2.5, range(-50.0, 50.0) in "N",
+///     }
+/// }
+/// use kernel::ParamSet;
+/// assert_eq!(ToyParam::DEFS[0].default, kernel::Value::F64(1.0));
+/// assert_eq!(ToyParam::DEFS[1].unit, "N");
+/// let mut p = ToyParams::default();
+/// assert_eq!((p.gain, p.offset_n), (1.0, -2.5));
+/// p.apply(ToyParam::Gain(3.0));
+/// assert_eq!(p.gain, 3.0);
+/// ```
 pub trait ParamSet: Sized {
     /// The parameters' descriptors.
     const DEFS: &'static [ParamDef];

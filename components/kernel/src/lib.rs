@@ -10,6 +10,9 @@
 //! the dictionary's JSON and the [`harness`] for component unit tests.
 #![cfg_attr(not(feature = "std"), no_std)]
 
+// The generated code names the kernel `::kernel`, here too.
+extern crate self as kernel;
+
 #[cfg(feature = "std")]
 pub mod active;
 pub mod bus;
@@ -36,7 +39,7 @@ pub use defs::{
     ArgDef, ChannelDef, ChannelSet, CmdStatus, CommandDef, CommandSet, EventDef, EventSet,
     NoChannels, NoCommands, NoEvents, NoParams, ParamDef, ParamSet, Severity,
 };
-pub use kernel_macros::topology;
+pub use kernel_macros::{params, topology};
 pub use ports::Ports;
 pub use queue::Queue;
 pub use time::{Clock, SimClock, Time, TimeBase};

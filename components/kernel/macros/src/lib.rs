@@ -933,3 +933,217 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
         }
     })
 }
+
+/// Declares a component's parameters, once: `Variant = LOCAL_ID: scalar = DEFAULT,
+/// range(MIN, MAX) [in "unit"]`. Generates the parameter enum (one variant per parameter,
+/// carrying its value: what `PRM_SET` hands the component), its descriptors, and the
+/// component's typed parameter struct `{Enum}s` with one snake_case field per parameter,
+/// its declared defaults (`DEFAULTS`, `Default`) and `apply`. See `kernel::params!`.
+#[proc_macro]
+pub fn params(input: TokenStream) -> TokenStream {
+    let p = syn::parse_macro_input!(input as ParamsDecl);
+    expand_params(&p).into()
+}
+
+struct ParamsDecl {
+    attrs: Vec<Attribute>,
+    vis: Visibility,
+    name: Ident,
+    items: Vec<ParamItem>,
+}
+
+struct ParamItem {
+    docs: Vec<Attribute>,
+    variant: Ident,
+    id: LitInt,
+    ty: Ident,
+    default: syn::Expr,
+    min: syn::Expr,
+    max: syn::Expr,
+    unit: Option<syn::LitStr>,
+}
+
+impl Parse for ParamsDecl {
+    fn parse(input: ParseStream) -> syn::Result<Self> {
+        let attrs = input.call(Attribute::parse_outer)?;
+        let vis: Visibility = input.parse()?;
+        input.parse::<Token![enum]>()?;
+        let name: Ident = input.parse()?;
+        let body;
+        braced!(body in input);
+        let mut items = Vec::new();
+        while !body.is_empty() {
+            let docs = body.call(Attribute::parse_outer)?;
+            let variant: Ident = body.parse()?;
+            body.parse::<Token![=]>()?;
+            let id: LitInt = body.parse()?;
+            body.parse::<Token![:]>()?;
+            let ty: Ident = body.parse()?;
+            body.parse::<Token![=]>()?;
+            let default = parse_value(&body)?;
+            body.parse::<Token![,]>()?;
+            keyword(&body, "range")?;
+            let r;
+            parenthesized!(r in body);
+            let min = parse_value(&r)?;
+            r.parse::<Token![,]>()?;
+            let max = parse_value(&r)?;
+            let unit = if body.peek(Token![in]) {
+                body.parse::<Token![in]>()?;
+                Some(body.parse::<syn::LitStr>()?)
+            } else {
+                None
+            };
+            items.push(ParamItem {
+                docs,
+                variant,
+                id,
+                ty,
+                default,
+                min,
+                max,
+                unit,
+            });
+            if body.is_empty() {
+                break;
+            }
+            body.parse::<Token![,]>()?;
+        }
+        Ok(Self {
+            attrs,
+            vis,
+            name,
+            items,
+        })
+    }
+}
+
+/// A literal, possibly negative, or `true`/`false`.
+fn parse_value(input: ParseStream) -> syn::Result<syn::Expr> {
+    if input.peek(Token![-]) {
+        let minus: Token![-] = input.parse()?;
+        let lit: syn::Lit = input.parse()?;
+        return Ok(syn::parse_quote!(#minus #lit));
+    }
+    let lit: syn::Lit = input.parse()?;
+    Ok(syn::parse_quote!(#lit))
+}
+
+/// `ForceKp` -> `force_kp`, `AlphaEDeg` -> `alpha_e_deg`, `FNom` -> `f_nom`.
+fn snake(name: &str) -> String {
+    let chars: Vec<char> = name.chars().collect();
+    let mut out = String::new();
+    for (i, &ch) in chars.iter().enumerate() {
+        if i > 0 && ch.is_uppercase() {
+            let prev = chars[i - 1];
+            let next_lower = chars.get(i + 1).is_some_and(|c| c.is_lowercase());
+            if prev.is_lowercase() || prev.is_ascii_digit() || (prev.is_uppercase() && next_lower) {
+                out.push('_');
+            }
+        }
+        out.extend(ch.to_lowercase());
+    }
+    out
+}
+
+fn expand_params(p: &ParamsDecl) -> Tokens {
+    let attrs = &p.attrs;
+    let vis = &p.vis;
+    let name = &p.name;
+    let values = format_ident!("{}s", name);
+    let variants: Vec<&Ident> = p.items.iter().map(|i| &i.variant).collect();
+    let docs: Vec<&Vec<Attribute>> = p.items.iter().map(|i| &i.docs).collect();
+    let tys: Vec<&Ident> = p.items.iter().map(|i| &i.ty).collect();
+    let ids: Vec<&LitInt> = p.items.iter().map(|i| &i.id).collect();
+    let defaults: Vec<&syn::Expr> = p.items.iter().map(|i| &i.default).collect();
+    let mins: Vec<&syn::Expr> = p.items.iter().map(|i| &i.min).collect();
+    let maxs: Vec<&syn::Expr> = p.items.iter().map(|i| &i.max).collect();
+    let units: Vec<String> = p
+        .items
+        .iter()
+        .map(|i| i.unit.as_ref().map(syn::LitStr::value).unwrap_or_default())
+        .collect();
+    let names: Vec<String> = variants.iter().map(ToString::to_string).collect();
+    let fields: Vec<Ident> = p
+        .items
+        .iter()
+        .map(|i| format_ident!("{}", snake(&i.variant.to_string())))
+        .collect();
+    let doc_strs: Vec<Tokens> = p
+        .items
+        .iter()
+        .map(|i| {
+            let lines: Vec<Tokens> = i
+                .docs
+                .iter()
+                .filter_map(|a| match &a.meta {
+                    syn::Meta::NameValue(nv) if nv.path.is_ident("doc") => {
+                        let v = &nv.value;
+                        Some(quote!(#v))
+                    }
+                    _ => None,
+                })
+                .collect();
+            quote!(concat!(#(#lines),*))
+        })
+        .collect();
+    let indices: Vec<usize> = (0..p.items.len()).collect();
+    let values_doc = format!(
+        "The values of [`{name}`]'s parameters, one field each: what the component works \
+         with. `DEFAULTS` (and `Default`) hold the declared defaults; `apply` takes one \
+         accepted value."
+    );
+    quote! {
+        #(#attrs)*
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #vis enum #name {
+            #( #(#docs)* #variants(#tys), )*
+        }
+
+        impl ::kernel::ParamSet for #name {
+            const DEFS: &'static [::kernel::ParamDef] = &[
+                #(::kernel::ParamDef {
+                    local: #ids,
+                    name: #names,
+                    ty: <#tys as ::kernel::Scalar>::TYPE,
+                    default: ::kernel::value::ConstValue::<#tys>(#defaults).value(),
+                    min: ::kernel::value::ConstValue::<#tys>(#mins).value(),
+                    max: ::kernel::value::ConstValue::<#tys>(#maxs).value(),
+                    unit: #units,
+                    doc: #doc_strs,
+                },)*
+            ];
+
+            fn from_value(index: usize, v: &::kernel::Value) -> ::core::option::Option<Self> {
+                match index {
+                    #(#indices => <#tys as ::kernel::Scalar>::from_value(v).map(Self::#variants),)*
+                    _ => ::core::option::Option::None,
+                }
+            }
+        }
+
+        #[doc = #values_doc]
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #vis struct #values {
+            #( #(#docs)* pub #fields: #tys, )*
+        }
+
+        impl #values {
+            /// The declared defaults.
+            pub const DEFAULTS: Self = Self { #(#fields: #defaults,)* };
+
+            /// Takes one accepted parameter value.
+            pub fn apply(&mut self, p: #name) {
+                match p {
+                    #(#name::#variants(v) => self.#fields = v,)*
+                }
+            }
+        }
+
+        impl ::core::default::Default for #values {
+            fn default() -> Self {
+                Self::DEFAULTS
+            }
+        }
+    }
+}
