@@ -45,8 +45,4 @@ impl ArmHardware for Sim {
             seq: raw.seq,
         }
     }
-
-    fn dig_in(&self) -> bool {
-        Sim::dig_in(self)
-    }
 }

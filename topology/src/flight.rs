@@ -1,10 +1,23 @@
 //! The flight deployment: the components of the remote robot and the kernel's services,
-//! wired by the static topology. Rate groups: 1 kHz (teleop player, sim, arm driver, F/T
-//! sensor, controller, in that order, so one cycle carries a reading through to a
-//! command), 100 Hz (registration, as in the paper; the sequencer), 10 Hz (telemetry,
-//! health, the services' own telemetry).
+//! wired by the static topology, generic over the hardware (`Flight<H: ArmHardware>`: a
+//! real WAM/JR3 driver, or the test bed's simulated hardware; flight code never links the
+//! simulator). It is built from a named configuration, [`FlightConfig`].
+//!
+//! Rate groups: 1 kHz (teleop player, hardware, arm driver, F/T sensor, controller, and
+//! the arm driver's actuation `arm.actuate`, in that order: the reading the hardware takes
+//! at tick k gives the joint command of tick k, which the hardware applies at its next
+//! cycle, as libbarrett reads, computes and writes in one cycle), 100 Hz (registration,
+//! as in the paper; the sequencer), 10 Hz (telemetry, health, the services' own
+//! telemetry).
+//!
+//! Operator motion enters through the uplink path, as over the real link: each segment is
+//! an uplink data product (`Body::Data`, see [`kernel::packet::DataPacket`]) that the
+//! deframer routes from its data port [`MOTION_DATA_PORT`] to the teleop player's async
+//! input. Not the `QUEUE_SEGMENT` command: at 50 segments per second its responses would
+//! fill the downlink and the dispatcher's queue for nothing.
 
 use arm_driver::ArmDriver;
+use arm_io::{ArmIo, ArmIoEvent, ArmIoTlm};
 use controller::HybridController;
 use ft_sensor::FtSensor;
 use kernel::component::{Ctx, PortNum};
@@ -19,8 +32,14 @@ use kernel::svc::sequencer::Sequencer;
 use kernel::svc::tlm_chan::TlmChan;
 use kernel::{Component, ComponentKind, NoChannels, NoCommands, NoEvents, NoParams, Severity};
 use registration::component::RegistrationComponent;
-use sim_hw::SimComponent;
 use teleop::TeleopPlayer;
+use wam::ArmHardware;
+use wam::kinematics::WamModel;
+use wam::{Jr3Scaling, ToolMass};
+
+/// The deframer's data port whose products are the operator's motion segments (wired to
+/// the teleop player's `seg_in`).
+pub const MOTION_DATA_PORT: u8 = 0;
 
 /// The most distinct fault events the downlink keeps for the run summary.
 pub const MAX_FAULT_KINDS: usize = 32;
@@ -72,15 +91,14 @@ impl Component for Downlink {
 
 kernel::topology! {
     /// The flight deployment of the robot.
-    pub struct Flight {
+    pub struct Flight<H: ArmHardware> {
         instances {
-            sim: SimComponent = 0x1000 {
+            hw: ArmIo<H> = 0x1000 sets(ArmIoTlm, ArmIoEvent) {
                 Feedback[0] -> arm.on_feedback[0],
                 Ft[0] -> ft.on_counts[0],
-                DigIn[0] -> ctrl.on_dig_in[0],
             },
             arm: ArmDriver = 0x2000 {
-                Command[0] -> sim.on_joint_cmd[0],
+                Command[0] -> hw.on_joint_cmd[0] feedback,
                 State[0] -> ft.on_arm_state[0],
                 State[1] -> ctrl.on_arm_state[0],
                 State[2] -> reg.on_arm_state[0],
@@ -106,7 +124,10 @@ kernel::topology! {
             rg: RateGroups = 0x0105_0000 {},
             health: Health = 0x0106_0000 { Ping[0] => teleop.ping_in[0] },
             framer: Framer = 0x0107_0000 { Frame[0] -> downlink.on_frame[0] },
-            deframer: Deframer = 0x0108_0000 { Command[0] -> cmd_disp.on_command[0] },
+            deframer: Deframer = 0x0108_0000 {
+                Command[0] -> cmd_disp.on_command[0],
+                Data[0] => teleop.seg_in[0],
+            },
             downlink: Downlink = 0x0109_0000 {},
         }
         services {
@@ -117,14 +138,86 @@ kernel::topology! {
             rate_groups: rg,
         }
         rate_groups(base_period_us = 1000) {
-            1: [teleop, sim, arm, ft, ctrl],
+            1: [teleop, hw, arm, ft, ctrl, arm.actuate],
             10: [reg, seq],
             100: [tlm_chan, health, evlog, cmd_disp, framer, deframer, prm_db],
         }
     }
 }
 
-impl Flight {
+/// What the flight deployment is built from: the hardware and the robot's configuration
+/// (its nominal model, the sensor's calibration and tool, the start-up sequence).
+pub struct FlightConfig<H: ArmHardware> {
+    /// The arm and its wrist sensor.
+    pub hardware: H,
+    /// The arm's nominal kinematic model (the arm driver's limits and kinematics, the
+    /// controller's IK).
+    pub model: WamModel,
+    /// The JR3's calibration (counts to newtons and newton-metres).
+    pub scaling: Jr3Scaling,
+    /// The tool's mass properties (gravity compensation).
+    pub tool: ToolMass,
+    /// The cutter tip's distance from the sensor along the tool axis (m).
+    pub tip_m: f64,
+    /// The on-board sequencer's start-up sequence (text, one command a line), run by
+    /// `seq.RUN`.
+    pub startup_sequence: String,
+    /// The health service's watched ping ports (`0..n`) and the cycles without an answer
+    /// that raise `PING_LATE`.
+    pub health: (usize, u32),
+}
+
+impl<H: ArmHardware> FlightConfig<H> {
+    /// A configuration with the defaults: the tip at the sensor, an empty start-up
+    /// sequence, the health service watching one ping port (the teleop player) and warning
+    /// after 3 cycles.
+    pub fn new(hardware: H, model: WamModel, scaling: Jr3Scaling, tool: ToolMass) -> Self {
+        Self {
+            hardware,
+            model,
+            scaling,
+            tool,
+            tip_m: 0.0,
+            startup_sequence: String::new(),
+            health: (1, 3),
+        }
+    }
+}
+
+impl<H: ArmHardware> Flight<H> {
+    /// Builds the deployment from its configuration (not started: call
+    /// [`Flight::start`]). Fails if the start-up sequence does not parse or the
+    /// registration estimator cannot be built.
+    pub fn build(config: FlightConfig<H>) -> Result<Self, String> {
+        let seq = Sequencer::new(kernel::svc::sequencer::parse(
+            &config.startup_sequence,
+            Self::INSTANCES,
+        ));
+        if let Some(e) = seq.load_error() {
+            return Err(format!("start-up sequence: {e:?}"));
+        }
+        let reg = RegistrationComponent::new().map_err(|e| format!("registration: {e:?}"))?;
+        let model = config.model;
+        Ok(Self::new(
+            ArmIo::new(config.hardware),
+            ArmDriver::new(model),
+            FtSensor::new(config.scaling, config.tool, config.tip_m),
+            HybridController::new(model),
+            reg,
+            TeleopPlayer::new(),
+            Dispatcher::new(),
+            seq,
+            EventLog::new(),
+            TlmChan::new(),
+            ParamDb::new(),
+            RateGroups::new(),
+            Health::new(config.health.0, config.health.1),
+            Framer::new(),
+            Deframer::new(),
+            Downlink::default(),
+        ))
+    }
+
     /// The deployment's dictionary, as JSON.
     pub fn dictionary() -> serde_json::Value {
         kernel::dictionary::to_json("Flight", Self::INSTANCES)

@@ -1,11 +1,11 @@
 //! Deployments built on the kernel.
 //!
-//! - [`flight`]: the robot's flight deployment (sim, arm driver, F/T sensor, hybrid
-//!   controller, registration, teleop player and the kernel's services), run closed loop on
-//!   the simulator by the `flight` binary.
+//! - [`flight`]: the robot's flight deployment (hardware, arm driver, F/T sensor, hybrid
+//!   controller, registration, teleop player and the kernel's services), generic over the
+//!   hardware. The test bed (`testbed/`) runs it closed loop on the simulated hardware
+//!   (its `flight` binary); nothing here links the simulator.
 //! - [`example`]: a small toy deployment (three toy components with every kernel service),
 //!   the kernel's living example.
 
 pub mod example;
 pub mod flight;
-pub mod run;

@@ -39,7 +39,7 @@ fn cycle(c: &mut Criterion) {
     }
     while slot.out.pop().is_some() {}
     while bus.events.pop().is_some() {}
-    c.bench_function("arm driver: one cycle (feedback, target, schedule)", |b| {
+    c.bench_function("arm driver: one cycle (feedback, schedule, target, actuate)", |b| {
         let mut x = 0.0f64;
         b.iter(|| {
             seq += 1;
@@ -60,6 +60,7 @@ fn cycle(c: &mut Criterion) {
                 comp.on_feedback(&mut ctx, 0, black_box(&fb));
                 comp.schedule(&mut ctx);
                 comp.on_target(&mut ctx, 0, black_box(&t));
+                comp.actuate(&mut ctx);
             }
             while let Some(o) = slot.out.pop() {
                 black_box(o);

@@ -6,17 +6,25 @@
 //! measured joints, the cutter and sensor poses by forward kinematics of the nominal model,
 //! the tip Jacobian) on ports 0, 1 and 2 every cycle.
 //!
-//! Each cycle ([`Component::schedule`], 1 kHz):
+//! Each cycle (1 kHz) has two halves, two members of the rate group, so that a reading
+//! becomes a command in the same cycle (libbarrett's read, compute, write): between them
+//! run the F/T sensor and the controller.
+//!
+//! [`Component::schedule`], the reading half, right after the hardware:
 //! 1. the feedback is checked: NaN or infinite values, or a sample counter that has not
 //!    advanced for `STALE_CYCLES` cycles (the watchdog), are a fault;
-//! 2. the goal is chosen by mode: *disabled* or *faulted* -> hold (the measured position when
+//! 2. the arm state is sent on ports 0, 1, 2, `valid` only when the feedback is good and the
+//!    driver is not faulted (its `q_cmd`: the command the hardware applied this cycle).
+//!
+//! [`ArmDriver::actuate`], the command half, after the controller (`arm.actuate` in the
+//! topology's rate group):
+//! 3. the goal is chosen by mode: *disabled* or *faulted* -> hold (the measured position when
 //!    the hold began); *homing* -> the home pose; *enabled* -> the latest target, clamped into
 //!    the soft joint limits (the model's limits minus `MARGIN_RAD`), with a `JointLimit` event
 //!    when a joint starts being clamped. A NaN or infinite target is a fault;
-//! 3. the command steps from the last command towards the goal by at most
-//!    `MAX_SPEED_RAD_S * 1 ms` per joint (the joint speed limit) and is sent to the hardware;
-//! 4. the arm state is sent on ports 0, 1, 2, `valid` only when the feedback is good and the
-//!    driver is not faulted.
+//! 4. the command steps from the last command towards the goal by at most
+//!    `MAX_SPEED_RAD_S * 1 ms` per joint (the joint speed limit) and is sent to the hardware
+//!    (which applies it at its next cycle); homing ends when the pose is reached.
 //!
 //! A fault latches: the driver holds until `ENABLE` clears it (refused while the feedback is
 //! still bad). Nothing here allocates, panics or loops without bound.
@@ -340,7 +348,8 @@ impl ArmDriver {
     }
 
     /// Input port (controller side): where the joints should go. Only stored; checked and
-    /// used in the next [`Component::schedule`].
+    /// used by the next [`ArmDriver::actuate`] (in the same cycle when the controller runs
+    /// between the two halves).
     pub fn on_target(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, t: &JointTarget) {
         self.target = *t;
         self.have_target = true;
@@ -546,6 +555,22 @@ impl ArmDriver {
         ctx.tlm(ArmDriverTlm::Mode(self.mode as u8));
     }
 
+    /// The command half of the cycle (a rate-group member of its own, after the
+    /// controller): checks the target, chooses the goal, steps the command towards it and
+    /// sends it to the hardware, and ends homing when the pose is reached. Nothing is sent
+    /// before the first good feedback.
+    pub fn actuate(&mut self, ctx: &mut Ctx<'_, Self>) {
+        let target_used = !self.faulted && self.mode == Mode::Enabled && self.have_target;
+        if target_used && !(all_finite(&self.target.q) && all_finite(&self.target.qd)) {
+            self.enter_fault(ctx, FaultReason::TargetNotFinite);
+        }
+        if self.commanding {
+            let (goal, speed, ff) = self.goal(ctx);
+            self.command_step(ctx, &goal, speed, ff);
+            self.check_homing(ctx);
+        }
+    }
+
     fn cmd_enable(&mut self, ctx: &mut Ctx<'_, Self>) -> CmdStatus {
         let bad_now = self.have_fb
             && (!(all_finite(&self.fb.q) && all_finite(&self.fb.qd))
@@ -636,17 +661,10 @@ impl Component for ArmDriver {
     type Tlm = ArmDriverTlm;
     type Param = ArmDriverParam;
 
+    /// The reading half of the cycle: checks the feedback and sends the arm state (the
+    /// command half is [`ArmDriver::actuate`]).
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
         self.check_feedback(ctx);
-        let target_used = !self.faulted && self.mode == Mode::Enabled && self.have_target;
-        if target_used && !(all_finite(&self.target.q) && all_finite(&self.target.qd)) {
-            self.enter_fault(ctx, FaultReason::TargetNotFinite);
-        }
-        if self.commanding {
-            let (goal, speed, ff) = self.goal(ctx);
-            self.command_step(ctx, &goal, speed, ff);
-            self.check_homing(ctx);
-        }
         let s = self.state();
         for port in 0..N_STATE_PORTS {
             ctx.send(ArmDriverOut::State(port, s));

@@ -1,5 +1,7 @@
 //! The arm driver's specification, through the mocked-port harness: the hardware side is a
 //! perfect servo (each cycle's feedback is the previous command) unless a test feeds its own.
+//! A cycle is the driver's two halves, `schedule` (feedback in, states out) then `actuate`
+//! (target in, command out), as the flight rate group runs them.
 
 // Test code: a failed unwrap or panic is a failing test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -7,7 +9,7 @@
 use arm_driver::model::{HOME, WamModel};
 use arm_driver::{
     ArmDriver, ArmDriverCmd, ArmDriverOut, CYCLE_S, FaultReason, MARGIN_RANGE, MAX_SPEED_RANGE,
-    Mode,
+    Mode, N_STATE_PORTS,
 };
 use kernel::harness::{Harness, Record};
 use kernel::{CmdStatus, Value};
@@ -54,13 +56,20 @@ impl Rig {
         self.h.invoke(|c, ctx| c.on_feedback(ctx, 0, &fb));
     }
 
-    /// One cycle with a perfect servo: feedback = the measured position, then the schedule;
+    /// Both halves of a cycle: `schedule` (the reading half), then `actuate` (the command
+    /// half).
+    fn step(&mut self) {
+        self.h.schedule();
+        self.h.invoke(|c, ctx| c.actuate(ctx));
+    }
+
+    /// One cycle with a perfect servo: feedback = the measured position, then both halves;
     /// the measured position becomes the command just sent. Returns that command.
     fn cycle(&mut self) -> Option<JointCmd> {
         let q = self.q;
         let start = self.h.history().len();
         self.feed(q);
-        self.h.schedule();
+        self.step();
         self.h.advance_us(1000);
         let cmd = self.h.history()[start..]
             .iter()
@@ -141,7 +150,7 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
     let mut r = Rig::new();
     let m = WamModel::nominal();
     r.feed(Q0);
-    r.h.schedule();
+    r.step();
     let st = states(&r.h);
     assert_eq!(
         st.iter().map(|(p, _)| *p).collect::<Vec<_>>(),
@@ -178,10 +187,43 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
 }
 
 #[test]
+fn schedule_sends_only_the_states_and_actuate_only_the_command() {
+    let mut r = Rig::enabled();
+    r.feed(Q0);
+    r.h.schedule();
+    let out = r.h.take_sent();
+    assert_eq!(out.len(), N_STATE_PORTS);
+    assert!(out.iter().all(|o| matches!(o, ArmDriverOut::State(..))));
+    r.h.invoke(|c, ctx| c.actuate(ctx));
+    let out = r.h.take_sent();
+    assert_eq!(out.len(), 1);
+    assert!(matches!(out[0], ArmDriverOut::Command(0, _)));
+}
+
+#[test]
+fn a_target_given_between_the_halves_is_commanded_in_the_same_cycle() {
+    // The controller runs between `schedule` and `actuate`: its target for the reading of
+    // this cycle is the command of this cycle (no cycle of delay).
+    let mut r = Rig::enabled();
+    let mut q = Q0;
+    q[1] += 0.0004; // within one cycle's step
+    r.feed(Q0);
+    r.h.schedule();
+    r.h.clear_history();
+    r.target(q, [0.0; N_JOINTS]);
+    r.h.invoke(|c, ctx| c.actuate(ctx));
+    assert_eq!(last_command(&r.h).expect("a command").q, q);
+    // And the state of the next cycle reports it as the command the hardware applies.
+    r.feed(q);
+    r.h.schedule();
+    assert_eq!(last_state(&r.h).q_cmd, q);
+}
+
+#[test]
 fn without_feedback_no_command_goes_out_and_the_state_is_invalid() {
     let mut r = Rig::new();
     for _ in 0..3 {
-        r.h.schedule();
+        r.step();
     }
     assert!(commands(&r.h).is_empty());
     let st = states(&r.h);
@@ -201,6 +243,9 @@ fn enabled_driver_forwards_a_reachable_target_with_its_feed_forward() {
     let c = r.cycle().expect("a command");
     assert_eq!(c.q, q);
     assert_eq!(c.qd, qd);
+    // The next reading half reports it as the command the hardware applied.
+    r.feed(q);
+    r.h.schedule();
     let s = last_state(&r.h);
     assert!(s.enabled && s.valid);
     assert_eq!(s.q_cmd, q);
@@ -314,7 +359,7 @@ fn nan_feedback_faults_and_holds_the_last_good_position_until_enable() {
     let mut bad = good;
     bad[2] = f64::NAN;
     r.feed(bad);
-    r.h.schedule();
+    r.step();
     let e = r.h.assert_event("Fault");
     assert_eq!(e.args[0], Value::U8(FaultReason::FeedbackNotFinite as u8));
     assert_eq!(r.h.comp.fault(), Some(FaultReason::FeedbackNotFinite));
@@ -362,7 +407,7 @@ fn infinite_velocity_feedback_is_a_fault_too() {
         seq: r.seq,
     };
     r.h.invoke(|c, ctx| c.on_feedback(ctx, 0, &fb));
-    r.h.schedule();
+    r.step();
     r.h.assert_event("Fault");
     assert_eq!(r.h.comp.fault(), Some(FaultReason::FeedbackNotFinite));
 }
@@ -377,12 +422,12 @@ fn stale_feedback_trips_the_watchdog_after_stale_cycles() {
     r.h.clear_history();
     // The hardware stops: the driver keeps seeing the same sample (default: 5 cycles).
     for _ in 0..4 {
-        r.h.schedule();
+        r.step();
     }
     r.h.assert_no_event("Fault");
     assert!(last_state(&r.h).valid, "4 repeats are tolerated");
     assert_eq!(r.h.tlm("StaleCount"), Some(Value::U32(4)));
-    r.h.schedule();
+    r.step();
     let e = r.h.assert_event("Fault");
     assert_eq!(e.args[0], Value::U8(FaultReason::FeedbackStale as u8));
     assert!(!last_state(&r.h).valid);
@@ -404,9 +449,9 @@ fn stale_feedback_trips_the_watchdog_after_stale_cycles() {
 fn the_watchdog_length_is_a_parameter() {
     let mut r = Rig::enabled();
     assert_eq!(r.h.set_param("StaleCycles", Value::U32(2)), CmdStatus::Ok);
-    r.h.schedule();
+    r.step();
     r.h.assert_no_event("Fault");
-    r.h.schedule();
+    r.step();
     r.h.assert_event("Fault");
     assert_eq!(
         r.h.set_param("StaleCycles", Value::U32(0)),
@@ -460,7 +505,7 @@ fn disabled_holds_the_position_measured_when_disabling_and_ignores_targets() {
     let mut measured = r.q;
     measured[0] -= 0.002;
     r.feed(measured);
-    r.h.schedule();
+    r.step();
     assert_eq!(r.h.command(ArmDriverCmd::Disable {}), Some(CmdStatus::Ok));
     r.h.assert_event("Disabled");
     r.q = measured;
@@ -564,7 +609,7 @@ fn home_interrupted_by_a_fault_answers_execution_error() {
     let mut bad = r.q;
     bad[0] = f64::NAN;
     r.feed(bad);
-    r.h.schedule();
+    r.step();
     r.h.assert_event("Fault");
     let e = r.h.assert_event("HomeAborted");
     assert_eq!(e.args[0], Value::U8(2));
@@ -583,7 +628,7 @@ fn home_times_out_when_the_arm_does_not_get_there() {
     while r.h.responses().is_empty() {
         r.h.clear_history();
         r.feed(Q0);
-        r.h.schedule();
+        r.step();
         n += 1;
         assert!(n < 20_000);
     }
@@ -695,7 +740,7 @@ fn the_command_ranges_match_the_parameter_ranges() {
 #[test]
 fn auto_enable_enables_on_the_first_good_feedback() {
     let mut r = Rig::with(ArmDriver::new(WamModel::nominal()).with_auto_enable(true));
-    r.h.schedule();
+    r.step();
     r.h.assert_no_event("Enabled");
     let mut t = Q0;
     t[0] += 0.0005;
@@ -715,7 +760,7 @@ fn the_driver_keeps_cycling_through_faults_with_three_states_and_one_command_eac
         }
         r.h.clear_history();
         r.feed(q);
-        r.h.schedule();
+        r.step();
         assert_eq!(states(&r.h).len(), 3);
         assert_eq!(commands(&r.h).len(), 1);
         assert!(last_command(&r.h).unwrap().q.iter().all(|x| x.is_finite()));

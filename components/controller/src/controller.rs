@@ -163,7 +163,6 @@ pub struct HybridController {
     wrench: Wrench,
     motion: MotionSetpoint,
     corr: Correction,
-    dig_in_reported: bool,
     // State.
     mode: Mode,
     initialised: bool,
@@ -235,7 +234,6 @@ impl HybridController {
             wrench: Wrench::default(),
             motion: MotionSetpoint::default(),
             corr: Correction::default(),
-            dig_in_reported: false,
             mode: Mode::Idle,
             initialised: false,
             q_target: [0.0; N_JOINTS],
@@ -339,11 +337,6 @@ impl HybridController {
         }
     }
 
-    /// Input port: the sim's (or hardware's) dig-in report (stored).
-    pub fn on_dig_in(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &bool) {
-        self.dig_in_reported = *v;
-    }
-
     fn r_mat(&self) -> Matrix3<f64> {
         self.r_cmd.to_rotation_matrix().into_inner()
     }
@@ -428,10 +421,9 @@ impl HybridController {
             self.start_retract(ctx, p.retract_distance, Cause::ForceLimit);
             return;
         }
+        // Dig-in is seen in the measurements only (nothing reports it: real hardware has no
+        // such sensor): the tangential force against the friction model, and a stall.
         let mut dig = None;
-        if self.dig_in_reported {
-            dig = Some(DigInSource::Reported);
-        }
         if self.mode == Mode::Cutting {
             if ft > p.mu * fn_.max(0.0) + p.fc + p.dig_in_margin {
                 self.friction_s += PERIOD_S;

@@ -62,7 +62,7 @@ pub enum Cause {
     ForceLimit = 4,
     /// The normal force stayed below the contact-loss threshold too long.
     ContactLost = 5,
-    /// A dig-in (reported by the sim or detected by the controller).
+    /// A dig-in (detected by the controller from the measurements).
     DigIn = 6,
     /// The arm state was invalid or not finite.
     ArmInvalid = 7,
@@ -76,12 +76,10 @@ pub enum Cause {
     ApproachFailed = 11,
 }
 
-/// Where a dig-in was seen (the `source` argument of `DIG_IN`).
+/// How a dig-in was seen (the `source` argument of `DIG_IN`), from the measurements only.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum DigInSource {
-    /// The sim's (or the hardware's) dig-in report.
-    Reported = 0,
     /// The tangential force far above the friction model `mu f_n + F_c`.
     Friction = 1,
     /// The tip stalled along `x_c` while motion was commanded and the normal force rose.
@@ -123,7 +121,7 @@ kernel::events! {
         ForceLimit = 0x01 { force_n: f64, limit_n: f64 } WarningHi "normal force {} N over the limit {} N: retracting",
         /// Contact was lost while cutting: hold.
         ContactLost = 0x02 { force_n: f64, duration_s: f64 } WarningLo "contact lost (normal force {} N for {} s): holding",
-        /// Dig-in (source 0: reported by the sim, 1: friction model, 2: stall): retract.
+        /// Dig-in seen in the measurements (source 1: friction model, 2: stall): retract.
         DigIn = 0x03 { source: u8, tangential_n: f64, normal_n: f64 } WarningHi "dig-in (source {}, tangential {} N, normal {} N): retracting",
         /// The arm state is invalid or not finite.
         ArmStateInvalid = 0x04 { mode: u8 } WarningHi "arm state invalid in mode {}",

@@ -1,6 +1,6 @@
 //! The hybrid controller's specification, through the mocked-port harness: a valid arm state at
 //! a known pose (the mocked arm does not move), a mocked wrench, operator motion, correction
-//! and dig-in reports; the joint targets are checked through FK of the target joints.
+//! and dig-in seen in the measurements; the joint targets are checked through FK of the target joints.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use controller::model::WamModel;
@@ -44,7 +44,6 @@ struct Rig {
     wrench: Wrench,
     motion: MotionSetpoint,
     corr: Correction,
-    dig_in: bool,
 }
 
 impl Rig {
@@ -57,20 +56,18 @@ impl Rig {
             wrench: wrench(0.0, 0.0),
             motion: MotionSetpoint::default(),
             corr: Correction::default(),
-            dig_in: false,
         }
     }
 
     /// One 1 ms cycle: the inputs arrive, then the rate group schedules the controller.
     fn tick(&mut self) {
         self.h.advance_us(1000);
-        let (a, w, m, c, d) = (self.arm, self.wrench, self.motion, self.corr, self.dig_in);
+        let (a, w, m, c) = (self.arm, self.wrench, self.motion, self.corr);
         self.h.invoke(|ctl, ctx| {
             ctl.on_arm_state(ctx, 0, &a);
             ctl.on_wrench(ctx, 0, &w);
             ctl.on_motion(ctx, 0, &m);
             ctl.on_correction(ctx, 0, &c);
-            ctl.on_dig_in(ctx, 0, &d);
         });
         self.h.schedule();
     }
@@ -398,17 +395,6 @@ fn contact_lost_while_cutting_holds_after_the_loss_time() {
 }
 
 #[test]
-fn a_dig_in_reported_by_the_sim_retracts() {
-    let mut r = Rig::new();
-    r.cutting(0.0);
-    r.dig_in = true;
-    r.tick();
-    assert_eq!(r.mode(), Mode::Retract);
-    assert_eq!(r.h.assert_event("DigIn").args[0].as_f64(), 0.0);
-    assert_eq!(r.mode_changes().last(), Some(&(3, 4, 6)));
-}
-
-#[test]
 fn a_dig_in_seen_in_the_tangential_force_retracts() {
     let mut r = Rig::new();
     r.cutting(0.0);
@@ -422,6 +408,8 @@ fn a_dig_in_seen_in_the_tangential_force_retracts() {
     r.run(10);
     assert_eq!(r.mode(), Mode::Retract);
     assert_eq!(r.h.assert_event("DigIn").args[0].as_f64(), 1.0);
+    // Cutting -> retract, cause dig-in.
+    assert_eq!(r.mode_changes().last(), Some(&(3, 4, 6)));
 }
 
 #[test]
@@ -903,15 +891,14 @@ fn the_commanded_pose_does_not_run_away_when_the_joints_cannot_follow() {
 #[test]
 fn holding_is_guarded_too_and_idle_is_not_a_task() {
     let mut r = Rig::new();
-    // IDLE: no task, a dig-in report or a high force changes nothing (the arm is not driven).
-    r.dig_in = true;
-    r.wrench = wrench(0.0, 30.0);
+    // IDLE: no task, a dig-in-like tangential force or a high force changes nothing (the
+    // arm is not driven).
+    r.wrench = wrench(40.0, 30.0);
     r.run(10);
     assert_eq!(r.mode(), Mode::Idle);
     r.h.assert_no_event("DigIn");
     r.h.assert_no_event("ForceLimit");
     // HOLD: a force over the limit retracts.
-    r.dig_in = false;
     r.wrench = wrench(0.0, 0.0);
     assert_eq!(
         r.h.command(ControllerCmd::Jog {
@@ -927,7 +914,8 @@ fn holding_is_guarded_too_and_idle_is_not_a_task() {
     r.tick();
     assert_eq!(r.mode(), Mode::Retract);
     r.h.assert_event("ForceLimit");
-    // And a dig-in report in HOLD too.
+    // A tangential force far over the friction model in HOLD is no dig-in (the tool does
+    // not cut): nothing but the measurements could say so, and they say it only in a cut.
     let mut r = Rig::new();
     r.run(2);
     assert_eq!(
@@ -939,10 +927,10 @@ fn holding_is_guarded_too_and_idle_is_not_a_task() {
         None
     );
     r.run(2);
-    r.dig_in = true;
-    r.tick();
-    assert_eq!(r.mode(), Mode::Retract);
-    assert_eq!(r.h.assert_event("DigIn").args[0].as_f64(), 0.0);
+    r.wrench = wrench(40.0, 2.0);
+    r.run(200);
+    assert_eq!(r.mode(), Mode::Hold);
+    r.h.assert_no_event("DigIn");
 }
 
 #[test]

@@ -112,7 +112,6 @@ fn ten_seconds_of_cutting_allocate_nothing() {
             yaw_rate: 0.0,
             active: true,
         };
-        let dig = sim.truth().dig_in;
         bus.now = Time::from_micros(TimeBase::Sim, k * 1000);
         COUNTING.store(true, Ordering::SeqCst);
         {
@@ -120,7 +119,6 @@ fn ten_seconds_of_cutting_allocate_nothing() {
             c.on_arm_state(&mut ctx, 0, &arm);
             c.on_wrench(&mut ctx, 0, &wrench);
             c.on_motion(&mut ctx, 0, &motion);
-            c.on_dig_in(&mut ctx, 0, &dig);
             if k == 500 {
                 run_command(c, &mut ctx, 0x4000 + start.local(), 1, &args[..n_args]);
             }

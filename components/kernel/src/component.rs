@@ -331,6 +331,13 @@ pub struct Slot<C: Component, const NT: usize, const NE: usize> {
 impl<C: Component, const NT: usize, const NE: usize> Slot<C, NT, NE> {
     /// Stores `comp` as the instance with base id `base`.
     pub fn new(comp: C, base: u32) -> Self {
+        // The sizes are the component's (a generic topology states them with `sets(..)`).
+        const {
+            assert!(
+                NT == C::Tlm::DEFS.len() && NE == C::Event::DEFS.len(),
+                "a slot's sizes differ from its component's channel and event sets"
+            )
+        };
         let mut tlm = [TlmSlot::new(0); NT];
         for (slot, def) in tlm.iter_mut().zip(C::Tlm::DEFS) {
             slot.id = base + def.local;

@@ -34,6 +34,8 @@ pub enum PacketKind {
     Event = 3,
     /// Telemetry values (downlink).
     Telemetry = 4,
+    /// A data product (uplink): bytes for one of the deframer's data output ports.
+    Data = 5,
 }
 
 /// The header in front of every packet.
@@ -89,6 +91,31 @@ pub struct TlmPacket {
     pub entries: heapless::Vec<TlmEntry, MAX_TLM_ENTRIES>,
 }
 
+/// The most payload bytes a data product carries.
+pub const MAX_DATA: usize = 64;
+
+/// A data product on the uplink: bytes for flight code that are not a command (operator
+/// motion segments, say), routed by the deframer to its data output port `port`. The
+/// receiver decodes `bytes` (postcard) and refuses what does not decode. A data product
+/// gets no command response: a stream of them costs no downlink.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DataPacket {
+    /// The deframer's data output port it goes to.
+    pub port: u8,
+    /// The postcard-encoded payload.
+    pub bytes: heapless::Vec<u8, MAX_DATA>,
+}
+
+impl DataPacket {
+    /// A data product for port `port`; `None` if `bytes` is longer than [`MAX_DATA`].
+    pub fn new(port: u8, bytes: &[u8]) -> Option<Self> {
+        Some(Self {
+            port,
+            bytes: heapless::Vec::from_slice(bytes).ok()?,
+        })
+    }
+}
+
 /// A packet's body. (Variants are stored inline, not boxed: no allocation.)
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -101,6 +128,8 @@ pub enum Body {
     Event(EventRecord),
     /// Telemetry values.
     Telemetry(TlmPacket),
+    /// A data product.
+    Data(DataPacket),
 }
 
 impl Body {
@@ -111,6 +140,7 @@ impl Body {
             Self::Response(_) => PacketKind::Response,
             Self::Event(_) => PacketKind::Event,
             Self::Telemetry(_) => PacketKind::Telemetry,
+            Self::Data(_) => PacketKind::Data,
         }
     }
 }

@@ -215,6 +215,20 @@ const fn check_locals_cmd(cmds: &[CommandDef]) {
 /// }
 /// ```
 ///
+/// A deployment may be generic (over its hardware, say): `pub struct Flight<H: ArmHardware>`
+/// (each parameter `Name: path::Bound`), carried to the struct and its `impl`. An instance
+/// whose type names a parameter states its component's channel and event sets, whose sizes
+/// its storage needs and which cannot depend on a parameter: `hw: ArmIo<H> = 0x1000
+/// sets(ArmIoTlm, ArmIoEvent) { .. }` (checked against the component's own at build time).
+/// A generic deployment's id checks run when it is instantiated.
+///
+/// A rate-group member written `inst.method` calls `inst.method(&mut ctx)` instead of
+/// dispatching and scheduling `inst`: one instance can run twice in a cycle (the arm
+/// driver's `arm` reads, `arm.actuate` writes). A connection to a member that runs earlier
+/// in the schedule is marked `feedback` after it (`Command[0] -> hw.on_joint_cmd[0]
+/// feedback`): the receiver sees it at its next cycle. (Here it is delivered at once, like
+/// every sync connection; the handler of a feedback input must only store.)
+///
 /// `Port[n] -> dst.handler[m]` is a sync connection (the handler is called);
 /// `Port[n] => dst.field[m]` an async one (pushed onto the [`AsyncPort`](crate::component::AsyncPort)
 /// `field`). A connection whose types differ does not compile, and the error points at it.
@@ -222,11 +236,23 @@ const fn check_locals_cmd(cmds: &[CommandDef]) {
 macro_rules! topology {
     (
         $(#[$meta:meta])*
-        $vis:vis struct $name:ident {
+        $vis:vis struct $name:ident < $($gen:ident : $bound:path),+ $(,)? > { $($body:tt)* }
+    ) => {
+        $crate::topology!(@go [$(#[$meta])*] [$vis] $name [$($gen),+] [$($gen: $bound),+] { $($body)* });
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident { $($body:tt)* }
+    ) => {
+        $crate::topology!(@go [$(#[$meta])*] [$vis] $name [] [] { $($body)* });
+    };
+    // `$gens`: the generic parameters as one token tree, for use inside repetitions.
+    (
+        @go [$(#[$meta:meta])*] [$vis:vis] $name:ident $gens:tt [$($gen:ident : $bound:path),*] {
             instances {
                 $(
-                    $inst:ident : $ty:ty = $base:literal {
-                        $( $port:ident [$sp:literal] $arrow:tt $dst:ident . $handler:ident [$dp:literal] ),* $(,)?
+                    $inst:ident : $ty:ty = $base:literal $( sets ( $tset:ty , $eset:ty ) )? {
+                        $( $port:ident [$sp:literal] $arrow:tt $dst:ident . $handler:ident [$dp:literal] $($fb:ident)? ),* $(,)?
                     }
                 ),+ $(,)?
             }
@@ -238,18 +264,18 @@ macro_rules! topology {
                 rate_groups: $rg:ident $(,)?
             }
             rate_groups(base_period_us = $period:literal) {
-                $( $div:literal : [ $($member:ident),* $(,)? ] ),+ $(,)?
+                $( $div:literal : [ $($member:ident $(. $method:ident)?),* $(,)? ] ),+ $(,)?
             }
         }
     ) => {
         $(#[$meta])*
-        $vis struct $name {
+        $vis struct $name < $($gen: $bound),* > {
             $(
                 #[allow(missing_docs)]
                 pub $inst: $crate::component::Slot<
                     $ty,
-                    { <<$ty as $crate::Component>::Tlm as $crate::ChannelSet>::DEFS.len() },
-                    { <<$ty as $crate::Component>::Event as $crate::EventSet>::DEFS.len() },
+                    { $crate::__slot_len!(tlm, $ty $(, $tset)?) },
+                    { $crate::__slot_len!(events, $ty $(, $eset)?) },
                 >,
             )+
             /// The deployment's bus.
@@ -261,9 +287,13 @@ macro_rules! topology {
             pub timer: fn() -> u64,
         }
 
-        const _: () = $crate::topology::check($name::INSTANCES);
+        $crate::__topology_check!($name $(, $gen)*);
 
-        impl $name {
+        impl < $($gen: $bound),* > $name < $($gen),* > {
+            /// The compile-time checks of [`topology::check`]($crate::topology::check),
+            /// forced in `new` (for a generic deployment, when it is instantiated).
+            const CHECK: () = $crate::topology::check(Self::INSTANCES);
+
             /// The deployment's instances, for the dictionary.
             pub const INSTANCES: &'static [$crate::topology::InstanceDef] = &[
                 $($crate::topology::InstanceDef {
@@ -288,6 +318,8 @@ macro_rules! topology {
             /// may allocate is the components' own constructors).
             #[allow(clippy::too_many_arguments)]
             pub fn new($($inst: $ty),+) -> Self {
+                #[allow(clippy::let_unit_value)]
+                let () = Self::CHECK;
                 Self {
                     $($inst: $crate::component::Slot::new($inst, $base),)+
                     bus: $crate::Bus::new(),
@@ -341,11 +373,7 @@ macro_rules! topology {
                     if k % $div == 0 {
                         let t0 = (self.timer)();
                         $(
-                            {
-                                let (c, mut ctx) = self.$member.split(&mut self.bus);
-                                $crate::Component::dispatch(c, &mut ctx);
-                                $crate::Component::schedule(c, &mut ctx);
-                            }
+                            $crate::__member!(self, $member $(, $method)?);
                             self.propagate();
                         )*
                         let elapsed = (self.timer)().saturating_sub(t0);
@@ -390,8 +418,7 @@ macro_rules! topology {
                 let mut moved = false;
                 $(
                     {
-                        #[allow(dead_code)]
-                        type Out = <$ty as $crate::Component>::Out;
+                        $crate::__out_alias!($gens, $ty);
                         let n = self.$inst.out.len();
                         for _ in 0..n {
                             let Some(msg) = self.$inst.out.pop() else { break };
@@ -399,7 +426,8 @@ macro_rules! topology {
                             #[allow(unused_mut)]
                             let mut delivered = false;
                             $(
-                                $crate::__connect!(self, msg, delivered, Out, $port, $sp, $arrow, $dst, $handler, $dp);
+                                $( $crate::__feedback!($fb); )?
+                                $crate::__connect!(self, msg, delivered, Out $gens, $port, $sp, $arrow, $dst, $handler, $dp);
                             )*
                             if !delivered {
                                 self.bus.drops.unconnected = self.bus.drops.unconnected.saturating_add(1);
@@ -484,8 +512,8 @@ macro_rules! topology {
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __connect {
-    ($self:ident, $msg:ident, $delivered:ident, $out:ident, $port:ident, $sp:literal, ->, $dst:ident, $handler:ident, $dp:literal) => {
-        if let $out::$port(n, v) = &$msg {
+    ($self:ident, $msg:ident, $delivered:ident, $out:ident [$($g:ident),*], $port:ident, $sp:literal, ->, $dst:ident, $handler:ident, $dp:literal) => {
+        if let $out::<$($g),*>::$port(n, v) = &$msg {
             if *n == $sp {
                 $delivered = true;
                 let (c, mut ctx) = $self.$dst.split(&mut $self.bus);
@@ -493,8 +521,8 @@ macro_rules! __connect {
             }
         }
     };
-    ($self:ident, $msg:ident, $delivered:ident, $out:ident, $port:ident, $sp:literal, =>, $dst:ident, $handler:ident, $dp:literal) => {
-        if let $out::$port(n, v) = &$msg {
+    ($self:ident, $msg:ident, $delivered:ident, $out:ident [$($g:ident),*], $port:ident, $sp:literal, =>, $dst:ident, $handler:ident, $dp:literal) => {
+        if let $out::<$($g),*>::$port(n, v) = &$msg {
             if *n == $sp {
                 $delivered = true;
                 $self.bus.touch();
@@ -509,4 +537,80 @@ macro_rules! __connect {
             }
         }
     };
+}
+
+/// The output type of component `C` (`G`: the deployment's generic parameters, so that a
+/// type alias inside the generated code may name them).
+#[doc(hidden)]
+pub struct OutOf<C, G>(core::marker::PhantomData<(C, G)>);
+
+/// See [`OutOf`].
+#[doc(hidden)]
+pub trait Outs {
+    /// The component's output type.
+    type Out;
+}
+
+impl<C: crate::Component, G> Outs for OutOf<C, G> {
+    type Out = C::Out;
+}
+
+/// `type Out<G..> = <C as Component>::Out`, generic over the deployment's parameters so
+/// that it may name them (a local item cannot use the outer impl's parameters).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __out_alias {
+    ([$($g:ident),*], $ty:ty) => {
+        #[allow(dead_code, type_alias_bounds)]
+        type Out<$($g),*> = <$crate::topology::OutOf<$ty, ($($g,)*)> as $crate::topology::Outs>::Out;
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __slot_len {
+    (tlm, $ty:ty) => {
+        <<$ty as $crate::Component>::Tlm as $crate::ChannelSet>::DEFS.len()
+    };
+    (tlm, $ty:ty, $set:ty) => {
+        <$set as $crate::ChannelSet>::DEFS.len()
+    };
+    (events, $ty:ty) => {
+        <<$ty as $crate::Component>::Event as $crate::EventSet>::DEFS.len()
+    };
+    (events, $ty:ty, $set:ty) => {
+        <$set as $crate::EventSet>::DEFS.len()
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __topology_check {
+    ($name:ident) => {
+        const _: () = $crate::topology::check($name::INSTANCES);
+    };
+    // A generic deployment is checked when it is instantiated (`new`).
+    ($name:ident, $($g:ident),+) => {};
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __member {
+    ($self:ident, $m:ident) => {{
+        let (c, mut ctx) = $self.$m.split(&mut $self.bus);
+        $crate::Component::dispatch(c, &mut ctx);
+        $crate::Component::schedule(c, &mut ctx);
+    }};
+    ($self:ident, $m:ident, $method:ident) => {{
+        let (c, mut ctx) = $self.$m.split(&mut $self.bus);
+        c.$method(&mut ctx);
+    }};
+}
+
+/// The only marker a connection may carry: `feedback` (delivered to an earlier member of
+/// the schedule, which sees it at its next cycle).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __feedback {
+    (feedback) => {};
 }

@@ -184,8 +184,9 @@ fn generate() -> String {
         &mut s,
         "Deframer",
         "svc::link::Deframer",
-        "Decodes received bytes (`on_bytes`, `on_frame`) into commands on `Command[0]`; a \
-         malformed packet is refused with an event.",
+        "Decodes received bytes (`on_bytes`, `on_frame`) into commands on `Command[0]` and \
+         data products (`Body::Data`, no command response) on `Data[port]` (the port the \
+         product names, `0..DATA_PORTS`); a malformed packet is refused with an event.",
     );
     s
 }

@@ -639,6 +639,42 @@ fn deframer_refuses_bad_packets_with_events_and_loses_no_good_one() {
     assert_eq!(h.tlm("Refused"), Some(Value::U32(6)));
 }
 
+#[test]
+fn deframer_routes_data_products_to_the_port_they_name_and_refuses_other_ports() {
+    use kernel::packet::DataPacket;
+    use kernel::svc::link::DATA_PORTS;
+    let mut h = Harness::new(Deframer::new());
+    let t = Time::zero(TimeBase::Sim);
+    let d1 = DataPacket::new(1, &[7, 8, 9]).unwrap();
+    let bad_port = DataPacket::new(DATA_PORTS as u8, &[1]).unwrap();
+    for p in [
+        Packet::new(0, t, Body::Data(d1.clone())),
+        Packet::new(1, t, Body::Data(bad_port)),
+        Packet::new(2, t, Body::Command(cmd(0x1000, 1))),
+    ] {
+        let bytes = encoded(&p);
+        h.invoke(|c, ctx| c.on_bytes(ctx, 0, &bytes));
+    }
+    assert_eq!(
+        h.sent(),
+        [
+            &DeframerOut::Data(1, d1),
+            &DeframerOut::Command(0, cmd(0x1000, 1))
+        ]
+    );
+    assert_eq!(
+        &h.assert_event("BadDataPort").args[..],
+        &[Value::U8(DATA_PORTS as u8)]
+    );
+    // A data product gets no command response and is not a command.
+    assert!(h.responses().is_empty());
+    h.assert_no_event("NotACommand");
+    h.schedule();
+    assert_eq!(h.tlm("DataProducts"), Some(Value::U32(1)));
+    assert_eq!(h.tlm("Refused"), Some(Value::U32(1)));
+    assert!(DataPacket::new(0, &[0; kernel::packet::MAX_DATA + 1]).is_none());
+}
+
 // ---------------------------------------------------------------- kernel commands
 
 #[test]

@@ -3,10 +3,14 @@
 //! yaw_rate"), sent ahead of time. The player keeps them in a bounded buffer sorted by
 //! time (absorbing the link's jitter), plays each out when its time comes, and when the
 //! stream stops for longer than a timeout it stops the motion (a safe hold, with an event).
-//! Segments come by command (`QUEUE_SEGMENT`) or on the async port `seg_in` (the ground
-//! link); late, malformed or too-fast ones are refused with an event and lose nothing else.
+//! Segments come on the async port `seg_in` (the ground link: uplink data products that
+//! the deframer routes here, each a postcard-encoded [`Segment`], see [`encode_segment`])
+//! or by command (`QUEUE_SEGMENT`, answered by a response each: for the odd segment, not
+//! for a 50-per-second stream); late, malformed or too-fast ones are refused with an event
+//! and lose nothing else.
 
 use kernel::component::{AsyncPort, CmdReply, CmdToken, Ctx, PortNum};
+use kernel::packet::DataPacket;
 use kernel::{CmdStatus, Component, ComponentKind, Time};
 use serde::{Deserialize, Serialize};
 use wam::MotionSetpoint;
@@ -66,6 +70,8 @@ kernel::events! {
         Cleared = 0x05 { dropped: u32 } ActivityHi "cleared {} segments",
         /// The operator's last segment was played: the stream ended normally.
         StreamEnded = 0x06 { t_s: f64 } ActivityHi "motion stream ended at {} s",
+        /// An uplink data product on `seg_in` did not decode as a segment: dropped.
+        SegmentMalformed = 0x07 { len: u32 } WarningLo "uplink segment of {} bytes does not decode: dropped" throttle 20,
     }
 }
 
@@ -108,11 +114,20 @@ pub enum TeleopOut {
     Pong(PortNum, u32),
 }
 
+/// A segment as the ground sends it: a data product for the deframer's data port `port`
+/// (the one wired to `seg_in`), its payload the postcard encoding of `s`.
+pub fn encode_segment(port: u8, s: &Segment) -> Option<DataPacket> {
+    let mut buf = [0u8; kernel::packet::MAX_DATA];
+    let bytes = postcard::to_slice(s, &mut buf).ok()?;
+    DataPacket::new(port, bytes)
+}
+
 /// The teleop player.
 #[derive(Debug)]
 pub struct TeleopPlayer {
-    /// Async input: segments from the ground link.
-    pub seg_in: AsyncPort<Segment, 16>,
+    /// Async input: segments from the ground link (data products from the deframer, each
+    /// a postcard-encoded [`Segment`]).
+    pub seg_in: AsyncPort<DataPacket, 16>,
     /// Async input: health pings (answered when the queue is dispatched: proof of life).
     pub ping_in: AsyncPort<u32, 2>,
     buffer: heapless::Vec<Segment, BUFFER>,
@@ -201,8 +216,18 @@ impl Component for TeleopPlayer {
     type Param = TeleopParam;
 
     fn dispatch(&mut self, ctx: &mut Ctx<'_, Self>) {
-        while let Some((_, s)) = self.seg_in.pop() {
-            let _ = self.accept(ctx, s);
+        while let Some((_, d)) = self.seg_in.pop() {
+            match postcard::from_bytes::<Segment>(&d.bytes) {
+                Ok(s) => {
+                    let _ = self.accept(ctx, s);
+                }
+                Err(_) => {
+                    self.dropped = self.dropped.saturating_add(1);
+                    ctx.event(TeleopEvent::SegmentMalformed {
+                        len: d.bytes.len() as u32,
+                    });
+                }
+            }
         }
         while let Some((port, key)) = self.ping_in.pop() {
             ctx.send(TeleopOut::Pong(port, key));

@@ -136,18 +136,23 @@ fn overflow_is_counted_and_reported() {
 #[test]
 fn segments_also_arrive_on_the_async_port() {
     let mut h = player();
-    h.comp.seg_in.push((
-        0,
-        Segment {
-            t_start_us: 100_000,
-            duration_us: 500_000,
-            vx: 0.015,
-            vy: 0.0,
-            yaw_rate: 0.0,
-            last: false,
-        },
-    ));
+    let s = Segment {
+        t_start_us: 100_000,
+        duration_us: 500_000,
+        vx: 0.015,
+        vy: 0.0,
+        yaw_rate: 0.0,
+        last: false,
+    };
+    h.comp
+        .seg_in
+        .push((0, teleop::encode_segment(0, &s).unwrap()));
+    // Bytes that are not a segment are refused with an event, and lose nothing else.
+    h.comp
+        .seg_in
+        .push((0, kernel::packet::DataPacket::new(0, &[0xff; 3]).unwrap()));
     assert_eq!(run_until(&mut h, 0.3).vx, 0.015);
+    h.assert_event("SegmentMalformed");
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! The hardware side of the arm and its wrist sensor, as the flight software sees it: a
 //! narrow trait that a real WAM and JR3 driver, or the simulator, implements. Behind it
-//! sits whatever talks to the hardware; in front of it, a component with the port pair
-//! the arm driver and the F/T sensor are wired to.
+//! sits whatever talks to the hardware; in front of it, the flight component `arm-io`
+//! (`ArmIo<H>`) with the port pair the arm driver and the F/T sensor are wired to. Only
+//! what real hardware measures crosses it: no simulator truth, no fault injection.
 
 use crate::ports::{FtCounts, JointCmd, JointFeedback};
 
@@ -37,6 +38,4 @@ pub trait ArmHardware {
     fn feedback(&self) -> JointFeedback;
     /// The latest raw F/T reading.
     fn ft_counts(&self) -> FtCounts;
-    /// The hardware's own report that the tool dug in (false if it has none).
-    fn dig_in(&self) -> bool;
 }

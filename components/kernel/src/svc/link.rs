@@ -1,12 +1,15 @@
 //! The two ends of the ground link inside the flight software: the framer turns command
 //! responses, events and telemetry packets into encoded packets (header, postcard, CRC32)
-//! for the transport; the deframer turns received bytes into commands for the dispatcher,
-//! refusing malformed ones with an event (and losing nothing else).
+//! for the transport; the deframer turns received bytes into commands for the dispatcher
+//! and data products for the components wired to its data ports, refusing malformed ones
+//! with an event (and losing nothing else).
 
 use crate::bus::{CmdResponse, EventRecord};
 use crate::component::{Component, ComponentKind, Ctx, PortNum};
 use crate::defs::{NoCommands, NoParams};
-use crate::packet::{Body, CommandPacket, MAX_PACKET, Packet, PacketError, TlmPacket};
+use crate::packet::{
+    Body, CommandPacket, DataPacket, MAX_PACKET, Packet, PacketError, TlmPacket,
+};
 
 /// One encoded packet.
 pub type Frame = heapless::Vec<u8, MAX_PACKET>;
@@ -103,8 +106,10 @@ crate::events! {
     pub enum DeframerEvent {
         /// Received bytes are not a valid packet.
         BadPacket = 0x00 { reason: u8, len: u32 } WarningLo "refused a malformed packet (reason {}, {} bytes)" throttle 20,
-        /// A valid packet that is not a command arrived on the uplink.
+        /// A valid packet that is neither a command nor a data product arrived on the uplink.
         NotACommand = 0x01 { kind: u8 } WarningLo "uplink packet of kind {} is not a command" throttle 20,
+        /// A data product named a data port the deframer does not have.
+        BadDataPort = 0x02 { port: u8 } WarningLo "uplink data product for port {}: no such port" throttle 20,
     }
 }
 
@@ -115,6 +120,8 @@ crate::telemetry! {
         Commands = 0x00: u32 [on_change],
         /// Packets refused.
         Refused = 0x01: u32 [on_change],
+        /// Data products received.
+        DataProducts = 0x02: u32 [on_change],
     }
 }
 
@@ -123,13 +130,19 @@ crate::telemetry! {
 pub enum DeframerOut {
     /// A command for the dispatcher.
     Command(PortNum, CommandPacket),
+    /// A data product, on the port it names (`0..DATA_PORTS`).
+    Data(PortNum, DataPacket),
 }
+
+/// The number of the deframer's data output ports.
+pub const DATA_PORTS: usize = 4;
 
 /// The deframer.
 #[derive(Debug, Default)]
 pub struct Deframer {
     commands: u32,
     refused: u32,
+    data: u32,
 }
 
 impl Deframer {
@@ -147,6 +160,19 @@ impl Deframer {
             }) => {
                 self.commands = self.commands.saturating_add(1);
                 ctx.send(DeframerOut::Command(0, cmd));
+            }
+            Ok(Packet {
+                body: Body::Data(d),
+                ..
+            }) => {
+                let port = usize::from(d.port);
+                if port < DATA_PORTS {
+                    self.data = self.data.saturating_add(1);
+                    ctx.send(DeframerOut::Data(port, d));
+                } else {
+                    self.refused = self.refused.saturating_add(1);
+                    ctx.event(DeframerEvent::BadDataPort { port: d.port });
+                }
             }
             Ok(p) => {
                 self.refused = self.refused.saturating_add(1);
@@ -190,5 +216,6 @@ impl Component for Deframer {
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
         ctx.tlm(DeframerTlm::Commands(self.commands));
         ctx.tlm(DeframerTlm::Refused(self.refused));
+        ctx.tlm(DeframerTlm::DataProducts(self.data));
     }
 }

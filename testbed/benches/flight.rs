@@ -8,7 +8,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::time::{Duration, Instant};
-use topology::run::{FlightRun, Options, scenario_dir};
+use testbed::run::{FlightRun, Options, scenario_dir};
 
 fn fresh() -> FlightRun {
     let mut r = FlightRun::new(Options::new(scenario_dir().join("correction_14.toml")))

@@ -1,20 +1,21 @@
-//! The flight software of the robot, closed loop on the simulator.
+//! The flight software of the robot, closed loop on the simulated hardware of the test bed.
 //!
 //! ```text
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
 //!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
-//! flight dictionary
+//! flight dictionary             # the flight deployment's dictionary (no simulator entry)
+//! flight testbed-dictionary     # the test bed's: truth channels and fault kinds
 //! ```
 //!
 //! The last line printed is a JSON summary of the run.
 
-use topology::flight::Flight;
-use topology::run::{Options, run};
+use testbed::SimFlight;
+use testbed::run::{Options, run};
 
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary\n       flight testbed-dictionary"
     );
     std::process::exit(2)
 }
@@ -34,7 +35,14 @@ fn main() {
     if args.first().map(String::as_str) == Some("dictionary") {
         println!(
             "{}",
-            serde_json::to_string_pretty(&Flight::dictionary()).unwrap_or_default()
+            serde_json::to_string_pretty(&SimFlight::dictionary()).unwrap_or_default()
+        );
+        return;
+    }
+    if args.first().map(String::as_str) == Some("testbed-dictionary") {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&testbed::hardware::dictionary()).unwrap_or_default()
         );
         return;
     }
@@ -95,7 +103,7 @@ fn main() {
 fn print_human(s: &serde_json::Value) {
     let f = |k: &str| s[k].as_f64().map_or("-".to_string(), |v| format!("{v:.3}"));
     println!(
-        "flight software, closed loop on the simulator: scenario {}",
+        "flight software, closed loop on the simulated hardware: scenario {}",
         s["scenario"]
     );
     println!(

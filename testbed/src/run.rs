@@ -1,33 +1,29 @@
-//! Running the flight deployment closed loop on the simulator: builds the deployment for a
-//! scenario, starts it with a start-up sequence (enable, tare, force profile, correction,
-//! start cut) run by the on-board sequencer, feeds the scenario's operator motion to the
-//! teleop player as time-tagged segments sent ahead of time (the in-process stand-in for the
-//! delayed ground link), steps it in simulated time (or in real time), writes every
-//! telemetry channel to a CSV, and summarises the run.
+//! Running the flight deployment closed loop on the simulated hardware: builds the
+//! deployment for a scenario from a [`FlightConfig`], starts it with a start-up sequence
+//! (enable, tare, force profile, correction, start cut) run by the on-board sequencer,
+//! sends the scenario's operator motion up the link as time-tagged segments sent ahead of
+//! time (each an uplink data product through the deframer to the teleop player, as over
+//! the real link), steps it in simulated time (or in real time), writes every telemetry
+//! channel and the test bed's truth to a CSV, and summarises the run. Faults are injected
+//! into the simulated hardware through [`FlightRun::inject_fault`], and the truth is read
+//! from the test bed, never through flight channels.
 
-use crate::flight::Flight;
-use arm_driver::ArmDriver;
-use controller::HybridController;
-use ft_sensor::FtSensor;
+use crate::hardware::{FaultKind, SimHardware, TRUTH_CHANNELS};
+use crate::SimFlight;
 use kernel::Value;
 use kernel::packet::{Body, CommandPacket, Packet};
-use kernel::svc::dispatcher::Dispatcher;
-use kernel::svc::event_log::EventLog;
-use kernel::svc::health::Health;
-use kernel::svc::link::{Deframer, Framer};
-use kernel::svc::param_db::ParamDb;
-use kernel::svc::rate_group::RateGroups;
-use kernel::svc::sequencer::{self, Sequencer};
-use kernel::svc::tlm_chan::TlmChan;
+use kernel::svc::sequencer;
 use kernel::time::{Clock, SimClock};
-use registration::component::RegistrationComponent;
 use serde_json::json;
 use sim::Scenario;
 use sim::driver::OperatorModel;
-use sim_hw::SimComponent;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use teleop::{Segment, TeleopPlayer};
+use teleop::Segment;
+use topology::flight::{FlightConfig, MOTION_DATA_PORT};
+
+/// The most uplink packets the in-process link delivers per 1 ms cycle (the rest waits).
+pub const MAX_UPLINK_PER_TICK: usize = 8;
 
 /// How a run is set up.
 #[derive(Clone, Debug)]
@@ -74,7 +70,7 @@ impl Options {
 }
 
 /// The operator's side of the link, in process: turns the scenario's operator model into
-/// time-tagged segments and hands each to the teleop player `lead` ahead of its time.
+/// time-tagged segments and sends each up the link `lead` ahead of its time.
 struct Feeder {
     op: OperatorModel,
     t_us: u64,
@@ -108,13 +104,13 @@ impl Feeder {
         }
     }
 
-    /// Sends what is due by `now_us` (the operator works `lead` ahead of the robot).
-    fn feed(&mut self, now_us: u64, topo: &mut Flight) {
+    /// Sends what is due by `now_us` (the operator works `lead` ahead of the robot), at
+    /// most [`MAX_UPLINK_PER_TICK`] segments (the rest goes at the next cycle).
+    fn feed(&mut self, now_us: u64, topo: &mut SimFlight) {
+        let mut sent = 0;
         if let Some(s) = self.pending.take() {
-            if !topo.teleop.comp.seg_in.push((0, s)) {
-                self.pending = Some(s);
-                return;
-            }
+            uplink_segment(topo, &s);
+            sent += 1;
         }
         while !self.stopped && self.t_us < now_us + self.lead_us {
             let (v, yaw) = self.op.update(self.t_us as f64 * 1e-6);
@@ -140,10 +136,12 @@ impl Feeder {
                 self.seg_start_us += self.seg_us;
                 self.acc = [0.0; 3];
                 self.n = 0;
-                if !topo.teleop.comp.seg_in.push((0, s)) {
+                if sent >= MAX_UPLINK_PER_TICK {
                     self.pending = Some(s);
                     return;
                 }
+                uplink_segment(topo, &s);
+                sent += 1;
             }
             if self.seg_start_us >= self.end_us {
                 self.stopped = true;
@@ -155,6 +153,26 @@ impl Feeder {
     fn stop(&mut self) {
         self.stopped = true;
         self.pending = None;
+    }
+}
+
+/// Sends one packet up the link: encoded (header, postcard, CRC32) as the ground does,
+/// handed to the deframer, and everything that follows routed.
+fn uplink_packet(topo: &mut SimFlight, body: Body) -> Result<(), String> {
+    let pkt = Packet::new(0, topo.bus.now, body);
+    let mut buf = [0u8; kernel::packet::MAX_PACKET];
+    let n = pkt.encode(&mut buf).map_err(|e| e.to_string())?;
+    let (c, mut ctx) = topo.deframer.split(&mut topo.bus);
+    c.on_bytes(&mut ctx, 0, buf.get(..n).unwrap_or_default());
+    topo.propagate();
+    Ok(())
+}
+
+/// One operator segment up the link: an uplink data product for the deframer's motion port
+/// (no command, so no response comes back down for it).
+fn uplink_segment(topo: &mut SimFlight, s: &Segment) {
+    if let Some(d) = teleop::encode_segment(MOTION_DATA_PORT, s) {
+        let _ = uplink_packet(topo, Body::Data(d));
     }
 }
 
@@ -170,10 +188,10 @@ struct Stats {
     est: (f64, f64, u64),
 }
 
-/// A closed-loop run of the flight deployment on the simulator.
+/// A closed-loop run of the flight deployment on the simulated hardware.
 pub struct FlightRun {
     /// The deployment.
-    pub topo: Box<Flight>,
+    pub topo: Box<SimFlight>,
     clock: SimClock,
     feeder: Feeder,
     stats: Stats,
@@ -200,7 +218,7 @@ fn slot_index(name: &str) -> Result<usize, String> {
 /// The dictionary names of every telemetry slot, in the deployment's order.
 pub fn channel_names() -> Vec<String> {
     let mut v = Vec::new();
-    for i in Flight::INSTANCES {
+    for i in SimFlight::INSTANCES {
         for c in i.channels {
             v.push(format!(
                 "{}.{}",
@@ -253,34 +271,16 @@ impl FlightRun {
 
     /// Builds and starts the deployment for a scenario already loaded.
     pub fn with_scenario(sc: Scenario, options: Options) -> Result<Self, String> {
-        let simc = SimComponent::new(&sc).map_err(|e| e.to_string())?;
-        let model = *simc.sim().nominal_model();
-        let scaling = *simc.sim().scaling();
-        let tool = *simc.sim().tool_mass();
-        let seq_text = startup_sequence(&sc, &options);
-        let seq = Sequencer::new(sequencer::parse(&seq_text, Flight::INSTANCES));
-        if let Some(e) = seq.load_error() {
-            return Err(format!("start-up sequence: {e:?}"));
-        }
-        let reg = RegistrationComponent::new().map_err(|e| format!("registration: {e:?}"))?;
-        let mut topo = Box::new(Flight::new(
-            simc,
-            ArmDriver::new(model),
-            FtSensor::new(scaling, tool, sc.sensor.tip_m),
-            HybridController::new(model),
-            reg,
-            TeleopPlayer::new(),
-            Dispatcher::new(),
-            seq,
-            EventLog::new(),
-            TlmChan::new(),
-            ParamDb::new(),
-            RateGroups::new(),
-            Health::new(1, 3),
-            Framer::new(),
-            Deframer::new(),
-            crate::flight::Downlink::default(),
-        ));
+        let hw = SimHardware::new(&sc).map_err(|e| e.to_string())?;
+        let model = *hw.sim().nominal_model();
+        let scaling = *hw.sim().scaling();
+        let tool = *hw.sim().tool_mass();
+        let config = FlightConfig {
+            tip_m: sc.sensor.tip_m,
+            startup_sequence: startup_sequence(&sc, &options),
+            ..FlightConfig::new(hw, model, scaling, tool)
+        };
+        let mut topo = Box::new(SimFlight::build(config)?);
         topo.start();
         let run_op = topo.seq.base
             + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
@@ -299,7 +299,11 @@ impl FlightRun {
                 let f = std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?;
                 let mut w = std::io::BufWriter::new(f);
                 let header = channel_names().join(",");
-                writeln!(w, "t_s,{header}").map_err(|e| e.to_string())?;
+                let truth: Vec<String> = TRUTH_CHANNELS
+                    .iter()
+                    .map(|c| format!("testbed.{}", c.name))
+                    .collect();
+                writeln!(w, "t_s,{header},{}", truth.join(",")).map_err(|e| e.to_string())?;
                 let every = (1e6 / options.csv_rate_hz.clamp(0.1, 1000.0)).round() as u64;
                 Some((w, every.max(1000)))
             }
@@ -346,7 +350,7 @@ impl FlightRun {
         if us % 10_000 == 0 {
             self.record(us);
         }
-        self.clock.step(Flight::BASE_PERIOD_US);
+        self.clock.step(SimFlight::BASE_PERIOD_US);
     }
 
     fn slot(&self, i: usize) -> Option<Value> {
@@ -358,7 +362,7 @@ impl FlightRun {
     }
 
     fn record(&mut self, us: u64) {
-        let truth = self.topo.sim.comp.sim().truth();
+        let truth = self.truth();
         self.stats.alpha_abs.push(truth.alpha_deg.abs() as f32);
         if let Some(a) = self.slot(self.alpha_slot) {
             let a = a.as_f64();
@@ -380,6 +384,9 @@ impl FlightRun {
                 for s in self.topo.telemetry() {
                     let v = if s.valid { s.value.as_f64() } else { f64::NAN };
                     let _ = write!(w, ",{v}");
+                }
+                for c in TRUTH_CHANNELS {
+                    let _ = write!(w, ",{}", (c.value)(&truth));
                 }
                 let _ = writeln!(w);
             }
@@ -413,19 +420,34 @@ impl FlightRun {
         }
     }
 
-    /// Sends a ground command (one sequence line's command part, e.g. `ctrl.STOP` or
-    /// `sim.INJECT_FAULT 1 0.5`) up the link: framed, deframed, dispatched.
+    /// Sends a ground command (one sequence line's command part, e.g. `ctrl.STOP`) up the
+    /// link: framed, deframed, dispatched.
     pub fn uplink(&mut self, command: &str) -> Result<(), String> {
-        let seq = sequencer::parse(&format!("R0 {command}\n"), Flight::INSTANCES)
+        let seq = sequencer::parse(&format!("R0 {command}\n"), SimFlight::INSTANCES)
             .map_err(|e| format!("{e:?}"))?;
         let step = seq.first().ok_or("no command")?;
-        let pkt = Packet::new(0, self.clock.now(), Body::Command(step.cmd.clone()));
-        let mut buf = [0u8; kernel::packet::MAX_PACKET];
-        let n = pkt.encode(&mut buf).map_err(|e| e.to_string())?;
-        let (c, mut ctx) = self.topo.deframer.split(&mut self.topo.bus);
-        c.on_bytes(&mut ctx, 0, &buf[..n]);
-        self.topo.propagate();
-        Ok(())
+        self.topo.bus.now = self.clock.now();
+        uplink_packet(&mut self.topo, Body::Command(step.cmd.clone()))
+    }
+
+    /// The simulated hardware (the test bed's: its truth, its faults).
+    pub fn hardware(&self) -> &SimHardware {
+        self.topo.hw.comp.hardware()
+    }
+
+    /// The truth now (from the test bed, not through flight channels).
+    pub fn truth(&self) -> sim::Truth {
+        self.hardware().truth()
+    }
+
+    /// Injects a fault into the simulated hardware for `duration_s` of simulated time.
+    pub fn inject_fault(&mut self, kind: FaultKind, duration_s: f64) -> Result<(), String> {
+        self.topo.hw.comp.hardware_mut().inject(kind, duration_s)
+    }
+
+    /// Clears every fault injected into the simulated hardware.
+    pub fn clear_faults(&mut self) {
+        self.topo.hw.comp.hardware_mut().clear_faults();
     }
 
     /// The operator stops sending motion (the link goes quiet).
@@ -445,7 +467,7 @@ impl FlightRun {
             .comp
             .faults
             .iter()
-            .map(|&(id, n)| (Flight::event_name(id), n))
+            .map(|&(id, n)| (SimFlight::event_name(id), n))
             .collect()
     }
 
@@ -459,7 +481,7 @@ impl FlightRun {
 
     /// The run's summary.
     pub fn summary(&self) -> serde_json::Value {
-        let truth = self.topo.sim.comp.sim().truth();
+        let truth = self.truth();
         let sim_s = self.time_s();
         let last10 = (sim_s - 10.0).max(0.0);
         let from = (last10 * 100.0).round() as usize;
