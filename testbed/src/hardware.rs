@@ -110,7 +110,8 @@ impl SimHardware {
 
     /// The fault active now, if any.
     pub fn active_fault(&self) -> Option<FaultKind> {
-        self.fault.filter(|_| self.sim.time_s() < self.fault_until_s)
+        self.fault
+            .filter(|_| self.sim.time_s() < self.fault_until_s)
     }
 }
 
@@ -156,17 +157,72 @@ pub struct TruthChannel {
 
 /// The test bed's truth channels (what no flight sensor sees), in CSV order.
 pub const TRUTH_CHANNELS: &[TruthChannel] = &[
-    TruthChannel { name: "TRUE_ALPHA_DEG", unit: "deg", description: "True misalignment about y_c.", value: |t| t.alpha_deg },
-    TruthChannel { name: "TRUE_BETA_DEG", unit: "deg", description: "True misalignment about x_c.", value: |t| t.beta_deg },
-    TruthChannel { name: "TRUE_NORMAL_N", unit: "N", description: "True normal force.", value: |t| t.normal_force_n },
-    TruthChannel { name: "TRUE_FRICTION_N", unit: "N", description: "True friction force.", value: |t| t.friction_force_n },
-    TruthChannel { name: "PENETRATION_MM", unit: "mm", description: "Penetration into the blanket.", value: |t| t.penetration_m * 1e3 },
-    TruthChannel { name: "K_LOCAL", unit: "N/m", description: "Local blanket stiffness.", value: |t| t.k_local_n_per_m },
-    TruthChannel { name: "IN_CONTACT", unit: "", description: "In contact (1).", value: |t| f64::from(u8::from(t.in_contact)) },
-    TruthChannel { name: "DUG_IN", unit: "", description: "Dug in (1).", value: |t| f64::from(u8::from(t.dig_in)) },
-    TruthChannel { name: "TRUE_TIP_X", unit: "m", description: "True tip x.", value: |t| t.tip.p.x },
-    TruthChannel { name: "TRUE_TIP_Y", unit: "m", description: "True tip y.", value: |t| t.tip.p.y },
-    TruthChannel { name: "TRUE_TIP_Z", unit: "m", description: "True tip z.", value: |t| t.tip.p.z },
+    TruthChannel {
+        name: "TRUE_ALPHA_DEG",
+        unit: "deg",
+        description: "True misalignment about y_c.",
+        value: |t| t.alpha_deg,
+    },
+    TruthChannel {
+        name: "TRUE_BETA_DEG",
+        unit: "deg",
+        description: "True misalignment about x_c.",
+        value: |t| t.beta_deg,
+    },
+    TruthChannel {
+        name: "TRUE_NORMAL_N",
+        unit: "N",
+        description: "True normal force.",
+        value: |t| t.normal_force_n,
+    },
+    TruthChannel {
+        name: "TRUE_FRICTION_N",
+        unit: "N",
+        description: "True friction force.",
+        value: |t| t.friction_force_n,
+    },
+    TruthChannel {
+        name: "PENETRATION_MM",
+        unit: "mm",
+        description: "Penetration into the blanket.",
+        value: |t| t.penetration_m * 1e3,
+    },
+    TruthChannel {
+        name: "K_LOCAL",
+        unit: "N/m",
+        description: "Local blanket stiffness.",
+        value: |t| t.k_local_n_per_m,
+    },
+    TruthChannel {
+        name: "IN_CONTACT",
+        unit: "",
+        description: "In contact (1).",
+        value: |t| f64::from(u8::from(t.in_contact)),
+    },
+    TruthChannel {
+        name: "DUG_IN",
+        unit: "",
+        description: "Dug in (1).",
+        value: |t| f64::from(u8::from(t.dig_in)),
+    },
+    TruthChannel {
+        name: "TRUE_TIP_X",
+        unit: "m",
+        description: "True tip x.",
+        value: |t| t.tip.p.x,
+    },
+    TruthChannel {
+        name: "TRUE_TIP_Y",
+        unit: "m",
+        description: "True tip y.",
+        value: |t| t.tip.p.y,
+    },
+    TruthChannel {
+        name: "TRUE_TIP_Z",
+        unit: "m",
+        description: "True tip z.",
+        value: |t| t.tip.p.z,
+    },
 ];
 
 /// The test bed's dictionary: its truth channels and fault kinds (apart from the flight

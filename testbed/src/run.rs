@@ -8,8 +8,8 @@
 //! into the simulated hardware through [`FlightRun::inject_fault`], and the truth is read
 //! from the test bed, never through flight channels.
 
-use crate::hardware::{FaultKind, SimHardware, TRUTH_CHANNELS};
 use crate::SimFlight;
+use crate::hardware::{FaultKind, SimHardware, TRUTH_CHANNELS};
 use kernel::Value;
 use kernel::packet::{Body, CommandPacket, Packet};
 use kernel::svc::sequencer;

@@ -14,7 +14,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use kernel::Value;
-use topology::run::{FlightRun, Options, scenario_dir};
+use testbed::FaultKind;
+use testbed::run::{FlightRun, Options, scenario_dir};
 
 const FORCE_RMS_BOUND_N: f64 = 0.5;
 
@@ -92,7 +93,7 @@ fn at_10_deg_without_correction_the_estimate_settles_at_10_deg() {
         let t = r.time_s();
         r.run_until(t + 0.1);
         let est = tlm(&r, "reg.ALPHA_E_DEG");
-        let truth = r.topo.sim.comp.sim().truth().alpha_deg;
+        let truth = r.truth().alpha_deg;
         worst_truth = worst_truth.max((est - truth).abs());
         worst_nominal = worst_nominal.max((est - 10.0).abs());
         if r.time_s() > 20.0 {
@@ -143,7 +144,7 @@ fn on_the_three_sided_patch_the_full_normal_is_found() {
             continue;
         };
         let Some(beta) = e.beta_rad else { continue };
-        let truth = r.topo.sim.comp.sim().truth();
+        let truth = r.truth();
         worst_alpha = worst_alpha.max((e.alpha_e_deg() - truth.alpha_deg).abs());
         worst_beta = worst_beta.max((beta.to_degrees() - truth.beta_deg).abs());
         checks += 1;
@@ -191,7 +192,7 @@ fn event_count(r: &FlightRun, name: &str) -> usize {
         .evlog
         .comp
         .recent()
-        .filter(|e| topology::flight::Flight::event_name(e.id) == name)
+        .filter(|e| testbed::SimFlight::event_name(e.id) == name)
         .count()
 }
 
@@ -199,7 +200,7 @@ fn event_count(r: &FlightRun, name: &str) -> usize {
 fn a_nan_from_the_sensor_is_a_fault_and_the_controller_holds() {
     let mut r = cutting();
     let ticks = r.topo.ticks;
-    r.uplink("sim.INJECT_FAULT 1 0.3").unwrap();
+    r.inject_fault(FaultKind::SensorNan, 0.3).unwrap();
     r.run_until(8.1);
     assert_eq!(r.tlm("ft.FAULTED"), Some(Value::Bool(true)));
     r.run_until(9.0);
@@ -221,7 +222,7 @@ fn a_nan_from_the_sensor_is_a_fault_and_the_controller_holds() {
 #[test]
 fn a_stale_sensor_is_a_fault_and_the_controller_holds() {
     let mut r = cutting();
-    r.uplink("sim.INJECT_FAULT 2 0.5").unwrap();
+    r.inject_fault(FaultKind::SensorStale, 0.5).unwrap();
     r.run_until(8.3);
     assert_eq!(r.tlm("ft.FAULTED"), Some(Value::Bool(true)));
     r.run_until(9.5);
@@ -255,7 +256,7 @@ fn force_over_the_limit_stops_and_retracts() {
     );
     // Off the surface: no contact force left.
     r.run_until(14.0);
-    assert!(tlm(&r, "sim.TRUE_NORMAL_N") < 0.5);
+    assert!(r.truth().normal_force_n < 0.5);
     assert_eq!(r.tlm("arm.FAULTED"), Some(Value::Bool(false)));
 }
 
@@ -263,8 +264,8 @@ fn force_over_the_limit_stops_and_retracts() {
 fn a_joint_limit_clamps_the_target_with_an_event() {
     let mut r = cutting();
     // Widen the soft-limit margin past the joint closest to its limit.
-    let q = r.topo.sim.comp.sim().joint_state().q;
-    let model = *r.topo.sim.comp.sim().nominal_model();
+    let q = r.hardware().sim().joint_state().q;
+    let model = *r.hardware().sim().nominal_model();
     let (dist, _) = q
         .iter()
         .zip(model.limits.iter())
@@ -323,7 +324,42 @@ fn two_runs_give_bit_identical_telemetry() {
     assert!(
         header.contains("reg.ALPHA_E_DEG")
             && header.contains("ctrl.FORCE_ERROR")
-            && header.contains("sim.TRUE_ALPHA_DEG")
+            && header.contains("testbed.TRUE_ALPHA_DEG")
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_flight_dictionary_has_no_simulator_entry_and_the_test_bed_has_its_own() {
+    let d = testbed::SimFlight::dictionary().to_string();
+    for word in [
+        "INJECT_FAULT",
+        "CLEAR_FAULTS",
+        "TRUE_",
+        "DUG_IN",
+        "IN_CONTACT",
+        "Sim",
+    ] {
+        assert!(!d.contains(word), "{word} in the flight dictionary");
+    }
+    // The hardware is there, as flight code: its ports' component, no commands.
+    assert!(d.contains("ArmIo"), "{d}");
+    let t = testbed::hardware::dictionary().to_string();
+    assert!(
+        t.contains("TRUE_ALPHA_DEG") && t.contains("SENSOR_NAN"),
+        "{t}"
+    );
+}
+
+#[test]
+fn operator_motion_comes_up_the_link_as_data_products_without_responses() {
+    let mut r = FlightRun::new(options("sweep_10")).unwrap();
+    r.run_until(8.0);
+    // Segments of 20 ms for the first seconds of motion: hundreds of data products, each
+    // through the deframer, none answered by a command response.
+    let data = tlm(&r, "deframer.DATA_PRODUCTS");
+    assert!(data > 100.0, "{data} data products");
+    assert_eq!(tlm(&r, "deframer.COMMANDS"), 0.0);
+    assert!(r.tlm("teleop.VX").is_some_and(|v| v.as_f64() != 0.0));
+    assert_eq!(r.topo.bus.total_dropped(), 0);
 }

@@ -42,9 +42,9 @@ fn allocations() -> u64 {
 
 #[test]
 fn ten_seconds_of_cutting_allocate_nothing() {
-    let mut o = topology::run::Options::new(topology::run::scenario_dir().join("sinusoid_10.toml"));
+    let mut o = testbed::run::Options::new(testbed::run::scenario_dir().join("sinusoid_10.toml"));
     o.seconds = Some(20.0);
-    let mut r = topology::run::FlightRun::new(o).unwrap();
+    let mut r = testbed::run::FlightRun::new(o).unwrap();
     // Start-up and the approach; cutting from about 2.4 s.
     r.run_until(4.0);
     assert_eq!(

@@ -189,10 +189,13 @@ impl<H: ArmHardware> Flight<H> {
     /// [`Flight::start`]). Fails if the start-up sequence does not parse or the
     /// registration estimator cannot be built.
     pub fn build(config: FlightConfig<H>) -> Result<Self, String> {
-        let seq = Sequencer::new(kernel::svc::sequencer::parse(
-            &config.startup_sequence,
-            Self::INSTANCES,
-        ));
+        // No start-up sequence (blank): an empty one, not an error.
+        let parsed = if config.startup_sequence.trim().is_empty() {
+            Ok(kernel::svc::sequencer::Sequence::new())
+        } else {
+            kernel::svc::sequencer::parse(&config.startup_sequence, Self::INSTANCES)
+        };
+        let seq = Sequencer::new(parsed);
         if let Some(e) = seq.load_error() {
             return Err(format!("start-up sequence: {e:?}"));
         }

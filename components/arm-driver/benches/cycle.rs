@@ -39,35 +39,38 @@ fn cycle(c: &mut Criterion) {
     }
     while slot.out.pop().is_some() {}
     while bus.events.pop().is_some() {}
-    c.bench_function("arm driver: one cycle (feedback, schedule, target, actuate)", |b| {
-        let mut x = 0.0f64;
-        b.iter(|| {
-            seq += 1;
-            x = (x + 1e-4) % 0.1;
-            let mut q = q0;
-            q[0] += x;
-            let fb = JointFeedback {
-                q,
-                qd: [0.0; N_JOINTS],
-                seq,
-            };
-            let t = JointTarget {
-                q,
-                qd: [0.0; N_JOINTS],
-            };
-            {
-                let (comp, mut ctx) = slot.split(&mut bus);
-                comp.on_feedback(&mut ctx, 0, black_box(&fb));
-                comp.schedule(&mut ctx);
-                comp.on_target(&mut ctx, 0, black_box(&t));
-                comp.actuate(&mut ctx);
-            }
-            while let Some(o) = slot.out.pop() {
-                black_box(o);
-            }
-            while bus.events.pop().is_some() {}
-        });
-    });
+    c.bench_function(
+        "arm driver: one cycle (feedback, schedule, target, actuate)",
+        |b| {
+            let mut x = 0.0f64;
+            b.iter(|| {
+                seq += 1;
+                x = (x + 1e-4) % 0.1;
+                let mut q = q0;
+                q[0] += x;
+                let fb = JointFeedback {
+                    q,
+                    qd: [0.0; N_JOINTS],
+                    seq,
+                };
+                let t = JointTarget {
+                    q,
+                    qd: [0.0; N_JOINTS],
+                };
+                {
+                    let (comp, mut ctx) = slot.split(&mut bus);
+                    comp.on_feedback(&mut ctx, 0, black_box(&fb));
+                    comp.schedule(&mut ctx);
+                    comp.on_target(&mut ctx, 0, black_box(&t));
+                    comp.actuate(&mut ctx);
+                }
+                while let Some(o) = slot.out.pop() {
+                    black_box(o);
+                }
+                while bus.events.pop().is_some() {}
+            });
+        },
+    );
 }
 
 fn fk_alone(c: &mut Criterion) {

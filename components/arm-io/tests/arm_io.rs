@@ -54,7 +54,13 @@ fn harness() -> Harness<ArmIo<Fake>> {
 fn before_any_command_it_holds_where_the_hardware_was() {
     let mut h = harness();
     h.schedule();
-    assert_eq!(h.comp.hardware().applied, [JointCmd { q: [0.1; 7], qd: [0.0; 7] }]);
+    assert_eq!(
+        h.comp.hardware().applied,
+        [JointCmd {
+            q: [0.1; 7],
+            qd: [0.0; 7]
+        }]
+    );
 }
 
 #[test]

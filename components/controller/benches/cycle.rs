@@ -61,7 +61,6 @@ fn cycle(c: &mut Criterion) {
         c.on_wrench(&mut ctx, 0, black_box(&wrench));
         c.on_motion(&mut ctx, 0, &motion);
         c.on_correction(&mut ctx, 0, &corr);
-        c.on_dig_in(&mut ctx, 0, &false);
         c.schedule(&mut ctx);
         while slot.out.pop().is_some() {}
         while bus.events.pop().is_some() {}

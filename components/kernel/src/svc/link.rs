@@ -7,9 +7,7 @@
 use crate::bus::{CmdResponse, EventRecord};
 use crate::component::{Component, ComponentKind, Ctx, PortNum};
 use crate::defs::{NoCommands, NoParams};
-use crate::packet::{
-    Body, CommandPacket, DataPacket, MAX_PACKET, Packet, PacketError, TlmPacket,
-};
+use crate::packet::{Body, CommandPacket, DataPacket, MAX_PACKET, Packet, PacketError, TlmPacket};
 
 /// One encoded packet.
 pub type Frame = heapless::Vec<u8, MAX_PACKET>;

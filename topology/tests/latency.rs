@@ -1,0 +1,115 @@
+//! Actuation latency through the whole flight deployment, on a fake hardware that records
+//! what it is given (a perfect servo: each cycle the arm is where it was commanded). A step
+//! in the controller's target at tick k is in the hardware's command at tick k (the arm
+//! driver's `actuate` runs after the controller in the same cycle) and is applied by the
+//! hardware at its next cycle, k + 1. With the old schedule (the driver storing the target
+//! and sending it at its next `schedule`) the step showed a tick later.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use kernel::packet::CommandPacket;
+use topology::flight::{Flight, FlightConfig};
+use wam::kinematics::WamModel;
+use wam::{ArmHardware, FtCounts, JointCmd, JointFeedback, Jr3Scaling, Refusal, ToolMass};
+
+/// A pose well inside the limits.
+const Q0: [f64; 7] = [0.3, 0.7, -0.2, 1.5, 0.1, 0.4, -0.6];
+
+struct Recorder {
+    q: [f64; 7],
+    seq: u64,
+    applied: Vec<JointCmd>,
+}
+
+impl ArmHardware for Recorder {
+    fn cycle(&mut self, cmd: &JointCmd) -> Result<(), Refusal> {
+        self.applied.push(*cmd);
+        self.q = cmd.q;
+        self.seq += 1;
+        Ok(())
+    }
+    fn feedback(&self) -> JointFeedback {
+        JointFeedback {
+            q: self.q,
+            qd: [0.0; 7],
+            seq: self.seq,
+        }
+    }
+    fn ft_counts(&self) -> FtCounts {
+        FtCounts {
+            counts: [0.0; 6],
+            saturated: [false; 6],
+            seq: self.seq,
+        }
+    }
+}
+
+type Fl = Flight<Recorder>;
+
+fn command(topo: &mut Fl, line: &str) {
+    let seq = kernel::svc::sequencer::parse(&format!("R0 {line}\n"), Fl::INSTANCES).unwrap();
+    let c: CommandPacket = seq.first().unwrap().cmd.clone();
+    assert!(topo.command(0, c));
+}
+
+fn tick(topo: &mut Fl, clock: &mut kernel::SimClock) {
+    use kernel::Clock;
+    topo.tick(clock.now());
+    clock.step(Fl::BASE_PERIOD_US);
+}
+
+#[test]
+fn a_step_in_the_target_at_tick_k_is_the_hardware_command_of_tick_k() {
+    let hw = Recorder {
+        q: Q0,
+        seq: 0,
+        applied: Vec::new(),
+    };
+    let config = FlightConfig::new(
+        hw,
+        WamModel::nominal(),
+        Jr3Scaling::default(),
+        ToolMass {
+            mass_kg: 0.0,
+            com_m: 0.0,
+        },
+    );
+    let mut topo = Box::new(Fl::build(config).unwrap());
+    topo.start();
+    let mut clock = kernel::SimClock::new();
+    for _ in 0..5 {
+        tick(&mut topo, &mut clock);
+    }
+    command(&mut topo, "arm.ENABLE");
+    for _ in 0..20 {
+        tick(&mut topo, &mut clock);
+    }
+    // Holding: the command is steady.
+    let hold = *topo.hw.comp.command();
+    tick(&mut topo, &mut clock);
+    assert_eq!(*topo.hw.comp.command(), hold);
+    assert_eq!(topo.hw.comp.hardware().applied.last(), Some(&hold));
+
+    // The controller's target steps (a jog starts) at the next tick, k.
+    command(&mut topo, "ctrl.JOG 0.01 0 0");
+    tick(&mut topo, &mut clock);
+    let at_k = *topo.hw.comp.command();
+    assert_ne!(at_k.q, hold.q, "the step is not in the command of tick k");
+    // It is the arm driver's command of this very tick.
+    assert_eq!(at_k.q, *topo.arm.comp.q_cmd());
+    // The hardware has not applied it yet (it ran first in tick k) ...
+    assert_eq!(topo.hw.comp.hardware().applied.last(), Some(&hold));
+    // ... and applies it at its next cycle, k + 1.
+    tick(&mut topo, &mut clock);
+    assert_eq!(topo.hw.comp.hardware().applied.last(), Some(&at_k));
+    assert_eq!(topo.bus.total_dropped(), 0);
+}
+
+#[test]
+fn the_flight_dictionary_lists_the_hardware_without_simulator_entries() {
+    let d = Fl::dictionary().to_string();
+    assert!(d.contains("ArmIo"), "{d}");
+    for word in ["INJECT_FAULT", "TRUE_ALPHA", "DIG_IN_REPORT", "Sim"] {
+        assert!(!d.contains(word), "{word} in {d}");
+    }
+}
