@@ -67,12 +67,9 @@ impl Loop {
         };
         self.arm.invoke(|c, ctx| c.on_feedback(ctx, 0, &fb));
         self.arm.schedule();
-        let mut cmd = None;
         for o in self.arm.take_sent() {
-            match o {
-                ArmDriverOut::Command(0, c) => cmd = Some(c),
-                ArmDriverOut::State(0, s) => self.state = s,
-                _ => {}
+            if let ArmDriverOut::State(0, s) = o {
+                self.state = s;
             }
         }
         let raw = *self.sim.ft_raw();
@@ -93,6 +90,14 @@ impl Loop {
         }
         if let Some(t) = target(&self.state, &self.wrench) {
             self.arm.invoke(|c, ctx| c.on_target(ctx, 0, &t));
+        }
+        // The arm driver's command half, after the "controller", in the same cycle.
+        self.arm.invoke(|c, ctx| c.actuate(ctx));
+        let mut cmd = None;
+        for o in self.arm.take_sent() {
+            if let ArmDriverOut::Command(0, c) = o {
+                cmd = Some(c);
+            }
         }
         self.arm_events.extend(self.arm.event_names());
         self.ft_events.extend(self.ft.event_names());
