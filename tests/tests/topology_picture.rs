@@ -4,7 +4,7 @@
 //! the `.dot` and, where Graphviz is installed, renders the SVG again.
 
 use std::path::PathBuf;
-use topology::flight::Flight;
+use testbed::SimFlight as Flight;
 
 fn docs() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../docs")

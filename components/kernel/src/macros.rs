@@ -354,20 +354,26 @@ macro_rules! __count {
 /// ```
 #[macro_export]
 macro_rules! ports {
+    (impl < $($g:ident : $b:path),* $(,)? > $comp:ty { $($body:tt)* }) => {
+        $crate::ports!(@impl [$($g: $b),*] $comp { $($body)* });
+    };
+    (impl $comp:ty { $($body:tt)* }) => {
+        $crate::ports!(@impl [] $comp { $($body)* });
+    };
     (
-        impl $([$($gen:tt)*])? $comp:ty {
+        @impl [$($g:ident : $b:path),*] $comp:ty {
             sched [$($sched:ident),* $(,)?],
             inputs {
                 $(
                     $(#[doc = $idoc:literal])*
-                    $ikind:ident $iname:ident : $ity:ty [$isize:literal] $($iflag:ident $(($ival:expr))?)*
+                    $ikind:ident $iname:ident : $ity:ty [$isize:expr] $($iflag:ident $(($ival:expr))?)*
                 ),* $(,)?
             }
             $(#[$ometa:meta])*
             outputs $outname:ident {
                 $(
                     $(#[doc = $odoc:literal])*
-                    $oname:ident : $oty:ty [$osize:literal]
+                    $oname:ident : $oty:ty [$osize:expr]
                 ),* $(,)?
             }
         }
@@ -398,7 +404,7 @@ macro_rules! ports {
             )*
         }
 
-        impl<$($($gen)*)?> $crate::ports::Ports for $comp {
+        impl<$($g: $b),*> $crate::ports::Ports for $comp {
             const SCHED: &'static [&'static str] = &[$(stringify!($sched)),*];
             const INPUTS: &'static [$crate::ports::InputDef] = &[
                 $({
@@ -427,7 +433,7 @@ macro_rules! ports {
         // The declarations match the component's handlers, queues and entry points.
         const _: () = {
             #[allow(dead_code, unused_variables, clippy::type_complexity)]
-            fn __check_ports<$($($gen)*)?>(c: &$comp) {
+            fn __check_ports<$($g: $b),*>(c: &$comp) {
                 $( $crate::__sched_check!($comp, $sched); )*
                 $( $crate::__input_check!(c, $comp, $ikind $iname $ity; $($iflag $(($ival))?)*); )*
             }

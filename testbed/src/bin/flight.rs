@@ -1,21 +1,22 @@
-//! The flight software of the robot, closed loop on the simulator.
+//! The flight software of the robot, closed loop on the simulated hardware of the test bed.
 //!
 //! ```text
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
 //!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
-//! flight dictionary
-//! flight topology --dot
+//! flight dictionary             # the flight deployment's dictionary (no simulator entry)
+//! flight testbed-dictionary     # the test bed's: truth channels and fault kinds
+//! flight topology --dot         # the flight deployment drawn for Graphviz
 //! ```
 //!
 //! The last line printed is a JSON summary of the run.
 
-use topology::flight::Flight;
-use topology::run::{Options, run};
+use testbed::SimFlight;
+use testbed::run::{Options, run};
 
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary\n       flight topology --dot"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary\n       flight testbed-dictionary\n       flight topology --dot"
     );
     std::process::exit(2)
 }
@@ -35,13 +36,20 @@ fn main() {
     if args.first().map(String::as_str) == Some("dictionary") {
         println!(
             "{}",
-            serde_json::to_string_pretty(&Flight::dictionary()).unwrap_or_default()
+            serde_json::to_string_pretty(&SimFlight::dictionary()).unwrap_or_default()
+        );
+        return;
+    }
+    if args.first().map(String::as_str) == Some("testbed-dictionary") {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&testbed::hardware::dictionary()).unwrap_or_default()
         );
         return;
     }
     if args.first().map(String::as_str) == Some("topology") {
         if args.get(1).map(String::as_str) == Some("--dot") {
-            print!("{}", Flight::topology_dot());
+            print!("{}", SimFlight::topology_dot());
             return;
         }
         usage()
@@ -103,7 +111,7 @@ fn main() {
 fn print_human(s: &serde_json::Value) {
     let f = |k: &str| s[k].as_f64().map_or("-".to_string(), |v| format!("{v:.3}"));
     println!(
-        "flight software, closed loop on the simulator: scenario {}",
+        "flight software, closed loop on the simulated hardware: scenario {}",
         s["scenario"]
     );
     println!(
