@@ -19,7 +19,6 @@ use crate::component::{
 };
 use crate::defs::{ChannelSet, CmdStatus, CommandSet, EventSet};
 use crate::time::Time;
-use crate::value::Value;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 
 /// Capacity of the channel to an active component's thread.
@@ -71,7 +70,7 @@ where
 enum Report<O> {
     Out(O),
     Event(EventRecord),
-    Tlm(usize, Value, Time),
+    Tlm(usize, crate::tlm::TlmValue, Time),
     Response(CmdResponse),
     Param(ParamUpdate),
     Barrier(u64),

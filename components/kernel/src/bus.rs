@@ -5,6 +5,7 @@
 use crate::defs::{CmdStatus, EventArgs, Severity};
 use crate::queue::Queue;
 use crate::time::Time;
+use crate::tlm::TlmValue;
 use crate::value::Value;
 use serde::{Deserialize, Serialize};
 
@@ -53,8 +54,8 @@ pub struct ParamUpdate {
 pub struct TlmSlot {
     /// Global channel id.
     pub id: u32,
-    /// The latest value.
-    pub value: Value,
+    /// The latest value (flattened; empty until written).
+    pub value: TlmValue,
     /// When it was written.
     pub time: Time,
     /// A value was ever written.
@@ -68,7 +69,7 @@ impl TlmSlot {
     pub const fn new(id: u32) -> Self {
         Self {
             id,
-            value: Value::U8(0),
+            value: TlmValue::new(),
             time: Time::zero(crate::time::TimeBase::None),
             valid: false,
             updated: false,

@@ -186,11 +186,9 @@ impl<'a, C: Component> Ctx<'a, C> {
         let (Some(def), Some(slot)) = (C::Tlm::DEFS.get(i), self.tlm.get_mut(i)) else {
             return;
         };
-        let v = ch.value();
-        if def.on_change && slot.valid && slot.value.bits_eq(&v) {
+        if !ch.store(&mut slot.value, def.on_change && slot.valid) {
             return;
         }
-        slot.value = v;
         slot.time = self.bus.now;
         slot.valid = true;
         slot.updated = true;
@@ -199,7 +197,7 @@ impl<'a, C: Component> Ctx<'a, C> {
     /// Writes telemetry slot `index` directly (for proxies re-emitting another thread's
     /// telemetry).
     #[cfg(feature = "std")]
-    pub(crate) fn tlm_slot(&mut self, index: usize, value: crate::Value, time: Time) {
+    pub(crate) fn tlm_slot(&mut self, index: usize, value: crate::tlm::TlmValue, time: Time) {
         if let Some(slot) = self.tlm.get_mut(index) {
             slot.value = value;
             slot.time = time;

@@ -2,6 +2,7 @@
 //! parameters) and the traits the declaration macros implement. The descriptors are
 //! `'static` data: the dictionary and the harness read them; nothing is registered at run time.
 
+use crate::tlm::{TlmType, TlmValue};
 use crate::value::{Value, ValueType};
 use serde::{Deserialize, Serialize};
 
@@ -140,9 +141,9 @@ pub struct ChannelDef {
     pub local: u32,
     /// The channel's name.
     pub name: &'static str,
-    /// The type of its values.
-    pub ty: ValueType,
-    /// Its unit ("" if none).
+    /// The type of its values: a scalar, an array or a struct.
+    pub ty: TlmType,
+    /// Its unit ("" if none; for a structured channel, the unit of its scalars).
     pub unit: &'static str,
     /// Only record a new value when it differs from the last one.
     pub on_change: bool,
@@ -199,8 +200,11 @@ pub trait ChannelSet {
     const DEFS: &'static [ChannelDef];
     /// The index of this channel in `DEFS`.
     fn index(&self) -> usize;
-    /// The value written.
-    fn value(&self) -> Value;
+    /// The value written, flattened.
+    fn value(&self) -> TlmValue;
+    /// Writes the value into `dst` (see [`TlmData::store`](crate::tlm::TlmData::store)):
+    /// false, leaving `dst`, when `only_if_changed` and `dst` holds it bit for bit.
+    fn store(&self, dst: &mut TlmValue, only_if_changed: bool) -> bool;
 }
 
 /// A component's parameters (implemented by [`params!`](crate::params)).
@@ -269,7 +273,10 @@ impl ChannelSet for NoChannels {
     fn index(&self) -> usize {
         match *self {}
     }
-    fn value(&self) -> Value {
+    fn value(&self) -> TlmValue {
+        match *self {}
+    }
+    fn store(&self, _: &mut TlmValue, _: bool) -> bool {
         match *self {}
     }
 }

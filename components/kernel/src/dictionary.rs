@@ -109,7 +109,7 @@ pub fn to_json(name: &str, instances: &[InstanceDef]) -> Json {
                 "name": format!("{}.{}", inst.name, screaming(c.name)),
                 "id": inst.base + c.local,
                 "component": inst.name,
-                "type": c.ty.name(),
+                "type": c.ty.to_json(),
                 "unit": c.unit,
                 "update": if c.on_change { "on_change" } else { "always" },
                 "description": c.doc.trim(),
@@ -125,6 +125,20 @@ pub fn to_json(name: &str, instances: &[InstanceDef]) -> Json {
         "channels": channels,
         "parameters": params,
     })
+}
+
+/// The flattened column names of every telemetry channel of these instances, in slot
+/// order (see [`TlmType::columns`](crate::tlm::TlmType::columns)): `arm.MODE`,
+/// `arm.Q[0]`, `arm.TIP_POSE.p.x`, ...
+pub fn columns(instances: &[InstanceDef]) -> Vec<String> {
+    instances
+        .iter()
+        .flat_map(|i| {
+            i.channels
+                .iter()
+                .flat_map(move |c| c.ty.columns(&format!("{}.{}", i.name, screaming(c.name))))
+        })
+        .collect()
 }
 
 /// The dictionary name of channel `id`, if it is one of these instances'.

@@ -87,7 +87,7 @@ pub fn markdown<C: Component>() -> String {
                 "| {:#05x} | {} | {} | {} | {} | {} |\n",
                 c.local,
                 screaming(c.name),
-                c.ty.name(),
+                clean(&c.ty.to_string()),
                 c.unit,
                 upd,
                 clean(c.doc)

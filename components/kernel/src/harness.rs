@@ -20,6 +20,7 @@ use crate::defs::{
     encode_scalar,
 };
 use crate::time::{Time, TimeBase};
+use crate::tlm::{TlmData, TlmValue};
 use crate::value::Value;
 
 /// One entry of a harness's history.
@@ -33,8 +34,8 @@ pub enum Record<O> {
     Tlm {
         /// Channel name.
         name: &'static str,
-        /// Value written.
-        value: Value,
+        /// Value written (flattened).
+        value: TlmValue,
         /// Time tag.
         time: Time,
     },
@@ -289,12 +290,31 @@ impl<C: Component> Harness<C> {
         );
     }
 
-    /// The values written to channel `name`, in order.
+    fn channel_index(name: &str) -> usize {
+        C::Tlm::DEFS
+            .iter()
+            .position(|d| d.name == name)
+            .unwrap_or_else(|| panic!("no channel named {name}"))
+    }
+
+    /// The values written to scalar channel `name`, in order (panics for a structured
+    /// channel: use [`tlm_values`](Self::tlm_values)).
+    #[track_caller]
     pub fn tlm_history(&self, name: &str) -> Vec<Value> {
+        let i = Self::channel_index(name);
         assert!(
-            C::Tlm::DEFS.iter().any(|d| d.name == name),
-            "no channel named {name}"
+            C::Tlm::DEFS.get(i).is_some_and(|d| d.ty.is_scalar()),
+            "channel {name} is not a scalar"
         );
+        self.tlm_values(name)
+            .iter()
+            .filter_map(TlmValue::as_scalar)
+            .collect()
+    }
+
+    /// The values written to channel `name` (any shape, flattened), in order.
+    pub fn tlm_values(&self, name: &str) -> Vec<TlmValue> {
+        Self::channel_index(name);
         self.history
             .iter()
             .filter_map(|r| match r {
@@ -304,13 +324,27 @@ impl<C: Component> Harness<C> {
             .collect()
     }
 
-    /// The latest value of channel `name`, if it was ever written.
+    /// The latest value of scalar channel `name`, if it was ever written (None for a
+    /// structured channel: use [`tlm_as`](Self::tlm_as) or [`tlm_value`](Self::tlm_value)).
     pub fn tlm(&self, name: &str) -> Option<Value> {
-        let i = C::Tlm::DEFS
-            .iter()
-            .position(|d| d.name == name)
-            .unwrap_or_else(|| panic!("no channel named {name}"));
+        self.tlm_value(name).and_then(|v| v.as_scalar())
+    }
+
+    /// The latest value of channel `name` (any shape, flattened), if it was ever written.
+    pub fn tlm_value(&self, name: &str) -> Option<TlmValue> {
+        let i = Self::channel_index(name);
         self.tlm.get(i).filter(|s| s.valid).map(|s| s.value)
+    }
+
+    /// The latest value of channel `name` as `T` (e.g. `[f64; 7]`, `Pose`); panics if it
+    /// was never written or does not have `T`'s shape.
+    #[track_caller]
+    pub fn tlm_as<T: TlmData>(&self, name: &str) -> T {
+        let v = self
+            .tlm_value(name)
+            .unwrap_or_else(|| panic!("channel {name} never written"));
+        v.to::<T>()
+            .unwrap_or_else(|| panic!("channel {name} holds {v:?}, not a {}", T::TYPE))
     }
 
     /// The latest value of channel `name` as `f64` (panics if never written).

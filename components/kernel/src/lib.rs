@@ -26,6 +26,7 @@ pub mod packet;
 pub mod queue;
 pub mod svc;
 pub mod time;
+pub mod tlm;
 pub mod topology;
 pub mod value;
 
@@ -37,6 +38,7 @@ pub use defs::{
 };
 pub use queue::Queue;
 pub use time::{Clock, SimClock, Time, TimeBase};
+pub use tlm::{Pose, Quat, TlmData, TlmType, TlmValue, Vec3};
 pub use value::{Scalar, Value, ValueType};
 
 #[doc(hidden)]

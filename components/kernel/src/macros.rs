@@ -1,6 +1,7 @@
 //! Declaration macros: a component's commands, events, telemetry channels and parameters are
 //! declared once, as enums; the macros derive the descriptors the dictionary lists, the
-//! typed decoding of command arguments, and the conversions to [`Value`](crate::Value)s.
+//! typed decoding of command arguments, and the conversions to [`Value`](crate::Value)s
+//! (and, for telemetry, [`TlmValue`](crate::tlm::TlmValue)s).
 
 /// Declares a component's commands: `Variant = LOCAL_OPCODE { arg: Type, ... }`.
 ///
@@ -152,9 +153,16 @@ macro_rules! events {
 }
 
 /// Declares a component's telemetry channels:
-/// `Variant = LOCAL_ID: scalar_type [in "unit"] [[on_change]]`.
+/// `Variant = LOCAL_ID: type [in "unit"] [[on_change]]`.
+///
+/// The type is any [`TlmData`](crate::tlm::TlmData) written as one token tree: a scalar
+/// (`f64`), an array of scalars (`[f64; 7]`), or a struct declared with
+/// [`tlm_struct!`](crate::tlm_struct) and in scope by a single name (`Pose`, `Vec3`). A
+/// value flattens to at most [`MAX_TLM_SCALARS`](crate::tlm::MAX_TLM_SCALARS) scalars (a
+/// compile-time check). `on_change` compares the whole value bit for bit.
 ///
 /// ```
+/// use kernel::tlm::Pose;
 /// kernel::telemetry! {
 ///     /// Channels of a toy component.
 ///     pub enum ToyTlm {
@@ -162,10 +170,16 @@ macro_rules! events {
 ///         Output = 0x00: f64 in "N",
 ///         /// The mode.
 ///         Mode = 0x01: u8 [on_change],
+///         /// Joint positions.
+///         Q = 0x02: [f64; 7] in "rad",
+///         /// The tip.
+///         Tip = 0x03: Pose in "m",
 ///     }
 /// }
 /// use kernel::ChannelSet;
 /// assert!(ToyTlm::DEFS[1].on_change);
+/// assert_eq!(ToyTlm::DEFS[2].ty.scalars(), 7);
+/// assert_eq!(ToyTlm::Q([0.5; 7]).value().len(), 7);
 /// ```
 #[macro_export]
 macro_rules! telemetry {
@@ -174,7 +188,7 @@ macro_rules! telemetry {
         $vis:vis enum $name:ident {
             $(
                 $(#[doc = $doc:literal])*
-                $variant:ident = $id:literal : $ty:ident $(in $unit:literal)? $([$flag:ident])?
+                $variant:ident = $id:literal : $ty:tt $(in $unit:literal)? $([$flag:ident])?
             ),+ $(,)?
         }
     ) => {
@@ -187,12 +201,20 @@ macro_rules! telemetry {
             )+
         }
 
+        const _: () = {
+            $(::core::assert!(
+                <$ty as $crate::tlm::TlmData>::TYPE.scalars() <= $crate::tlm::MAX_TLM_SCALARS,
+                concat!("telemetry channel ", stringify!($variant),
+                    " flattens to more than kernel::tlm::MAX_TLM_SCALARS scalars")
+            );)+
+        };
+
         impl $crate::ChannelSet for $name {
             const DEFS: &'static [$crate::ChannelDef] = &[
                 $($crate::ChannelDef {
                     local: $id,
                     name: stringify!($variant),
-                    ty: <$ty as $crate::Scalar>::TYPE,
+                    ty: <$ty as $crate::tlm::TlmData>::TYPE,
                     unit: $crate::__first!($($unit)? ""),
                     on_change: $crate::__flag!($($flag)?),
                     doc: concat!($($doc),*),
@@ -207,9 +229,16 @@ macro_rules! telemetry {
                 }
             }
 
-            fn value(&self) -> $crate::Value {
+            fn value(&self) -> $crate::tlm::TlmValue {
                 match self {
-                    $(Self::$variant(v) => $crate::Value::from(*v),)+
+                    $(Self::$variant(v) => $crate::tlm::TlmValue::of(v),)+
+                }
+            }
+
+            #[inline]
+            fn store(&self, dst: &mut $crate::tlm::TlmValue, only_if_changed: bool) -> bool {
+                match self {
+                    $(Self::$variant(v) => $crate::tlm::TlmData::store(v, dst, only_if_changed),)+
                 }
             }
         }

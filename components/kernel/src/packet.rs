@@ -5,7 +5,7 @@
 
 use crate::bus::{CmdResponse, EventRecord};
 use crate::time::Time;
-use crate::value::Value;
+use crate::tlm::TlmValue;
 use serde::{Deserialize, Serialize};
 
 /// The packet format's version.
@@ -78,8 +78,15 @@ pub struct TlmEntry {
     pub id: u32,
     /// When the value was written.
     pub time: Time,
-    /// The value.
-    pub value: Value,
+    /// The value: its scalars in flattening order (the dictionary gives the channel's
+    /// shape and the scalars' names).
+    pub value: TlmValue,
+}
+
+impl TlmEntry {
+    /// The longest postcard encoding of one entry: id and time as varints, then the
+    /// value's length and each scalar's tag and bytes (a `u64` varint is the longest).
+    pub const MAX_ENCODED: usize = 5 + (1 + 5 + 5) + 1 + crate::tlm::MAX_TLM_SCALARS * (1 + 10);
 }
 
 /// A packet of telemetry values.

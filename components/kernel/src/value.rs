@@ -140,6 +140,42 @@ impl Value {
         }
     }
 
+    /// The value's bits in a `u64`: integers zero- or sign-extended, floats by their IEEE
+    /// bits, booleans 0 or 1. [`Value::from_bits`] inverts it.
+    pub const fn to_bits(&self) -> u64 {
+        match *self {
+            Self::Bool(b) => b as u64,
+            Self::U8(v) => v as u64,
+            Self::U16(v) => v as u64,
+            Self::U32(v) => v as u64,
+            Self::U64(v) => v,
+            Self::I8(v) => v as i64 as u64,
+            Self::I16(v) => v as i64 as u64,
+            Self::I32(v) => v as i64 as u64,
+            Self::I64(v) => v as u64,
+            Self::F32(v) => v.to_bits() as u64,
+            Self::F64(v) => v.to_bits(),
+        }
+    }
+
+    /// The value of type `ty` whose [`to_bits`](Value::to_bits) are `bits` (higher bits
+    /// than the type has are ignored).
+    pub const fn from_bits(ty: ValueType, bits: u64) -> Value {
+        match ty {
+            ValueType::Bool => Self::Bool(bits & 1 != 0),
+            ValueType::U8 => Self::U8(bits as u8),
+            ValueType::U16 => Self::U16(bits as u16),
+            ValueType::U32 => Self::U32(bits as u32),
+            ValueType::U64 => Self::U64(bits),
+            ValueType::I8 => Self::I8(bits as i8),
+            ValueType::I16 => Self::I16(bits as i16),
+            ValueType::I32 => Self::I32(bits as i32),
+            ValueType::I64 => Self::I64(bits as i64),
+            ValueType::F32 => Self::F32(f32::from_bits(bits as u32)),
+            ValueType::F64 => Self::F64(f64::from_bits(bits)),
+        }
+    }
+
     /// Bitwise equality (so an update-on-change channel sees NaN to NaN as no change, and
     /// 0.0 to -0.0 as a change).
     pub fn bits_eq(&self, o: &Value) -> bool {
@@ -261,5 +297,25 @@ mod tests {
         assert!(Value::F64(f64::NAN).bits_eq(&Value::F64(f64::NAN)));
         assert!(!Value::F64(0.0).bits_eq(&Value::F64(-0.0)));
         assert!(Value::U8(3).bits_eq(&Value::U8(3)));
+    }
+
+    #[test]
+    fn bits_round_trip_every_type() {
+        let vals = [
+            Value::Bool(true),
+            Value::U8(200),
+            Value::U16(65535),
+            Value::U32(7),
+            Value::U64(u64::MAX),
+            Value::I8(-128),
+            Value::I16(-2),
+            Value::I32(i32::MIN),
+            Value::I64(-1),
+            Value::F32(-0.0),
+            Value::F64(f64::NAN),
+        ];
+        for v in vals {
+            assert!(Value::from_bits(v.ty(), v.to_bits()).bits_eq(&v), "{v:?}");
+        }
     }
 }

@@ -252,7 +252,7 @@ fn inputs_are_handled_on_the_components_own_thread_and_outputs_come_back() {
     // Its telemetry crossed back too, and it answers health pings.
     let handled = t.telemetry().find(|s| s.id == 0x2000).unwrap();
     assert!(
-        matches!(handled.value, Value::U32(n) if n >= 199),
+        matches!(handled.value.as_scalar(), Some(Value::U32(n)) if n >= 199),
         "{handled:?}"
     );
     let late = t.telemetry().find(|s| s.id == 0x0105_0000).unwrap();

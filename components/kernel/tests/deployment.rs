@@ -360,7 +360,12 @@ fn an_overrunning_rate_group_raises_cycle_slips_and_counts_them() {
     d.run(1);
     // Tick 100 slipped too before the telemetry service packed.
     assert_eq!(d.ground_tlm("rg.SLIPS"), Some(Value::U32(101)));
-    assert_eq!(d.ground_tlm("rg.MAX_TIME_US0"), Some(Value::U64(3000)));
+    assert_eq!(
+        d.ground_tlm_value("rg.MAX_TIME_US")
+            .and_then(|v| v.to::<[u64; 4]>())
+            .map(|m| m[0]),
+        Some(3000)
+    );
 }
 
 #[test]

@@ -107,7 +107,7 @@ fn section<C: Component>(out: &mut String, name: &str, path: &str, role: &str) {
             "| channel | `{:#05x}` | `{}` | {}{}{} | {} |",
             t.local,
             screaming(t.name),
-            t.ty.name(),
+            t.ty,
             if t.unit.is_empty() {
                 String::new()
             } else {

@@ -243,7 +243,7 @@ fn slots(n: u32) -> Vec<TlmSlot> {
     (0..n)
         .map(|i| {
             let mut s = TlmSlot::new(0x1000 + i);
-            s.value = Value::U32(i * 10);
+            s.value = Value::U32(i * 10).into();
             s.time = Time::from_micros(TimeBase::Sim, u64::from(i));
             s.valid = true;
             s.updated = true;
@@ -462,7 +462,7 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
     h.invoke(|c, ctx| c.record(ctx, 0, 400_000, 1_000_000));
     h.invoke(|c, ctx| c.record(ctx, 1, 2_000_000, 10_000_000));
     h.assert_no_event("CycleSlip");
-    assert_eq!(h.tlm("MaxTimeUs0"), Some(Value::U64(400)));
+    assert_eq!(h.tlm_as::<[u64; 4]>("MaxTimeUs"), [400, 0, 0, 0]);
     h.invoke(|c, ctx| c.record(ctx, 0, 1_500_000, 1_000_000));
     h.invoke(|c, ctx| c.record(ctx, 0, 700_000, 1_000_000));
     let e = h.assert_event("CycleSlip");
@@ -474,8 +474,12 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
     assert_eq!(h.events_named("CycleSlip").len(), 1);
     assert_eq!(h.comp.slips(), [1, 0, 0, 0]);
     assert_eq!(h.tlm("Slips"), Some(Value::U32(1)));
-    assert_eq!(h.tlm("MaxTimeUs0"), Some(Value::U64(1500)), "the max stays");
-    assert_eq!(h.tlm("MaxTimeUs1"), Some(Value::U64(2000)));
+    assert_eq!(
+        h.tlm_as::<[u64; 4]>("MaxTimeUs"),
+        [1500, 2000, 0, 0],
+        "the max stays"
+    );
+    assert_eq!(h.tlm_values("MaxTimeUs").len(), 3, "on change: 400, 2000, 1500");
     assert_eq!(h.tlm("Cycles"), Some(Value::U64(4)));
 }
 

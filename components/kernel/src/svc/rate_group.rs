@@ -20,14 +20,8 @@ crate::events! {
 crate::telemetry! {
     /// Channels of the rate groups.
     pub enum RateGroupTlm {
-        /// Group 0's longest cycle.
-        MaxTimeUs0 = 0x00: u64 in "us" [on_change],
-        /// Group 1's longest cycle.
-        MaxTimeUs1 = 0x01: u64 in "us" [on_change],
-        /// Group 2's longest cycle.
-        MaxTimeUs2 = 0x02: u64 in "us" [on_change],
-        /// Group 3's longest cycle.
-        MaxTimeUs3 = 0x03: u64 in "us" [on_change],
+        /// Each group's longest cycle (index = group; unused groups stay 0).
+        MaxTimeUs = 0x00: [u64; MAX_GROUPS] in "us" [on_change],
         /// Cycle slips of all groups.
         Slips = 0x04: u32 [on_change],
         /// Cycles run of all groups.
@@ -81,7 +75,6 @@ impl RateGroupService for RateGroups {
             return;
         };
         *max = (*max).max(elapsed_ns);
-        let max_us = *max / 1000;
         if elapsed_ns > period_ns {
             *slips = slips.saturating_add(1);
             ctx.event(RateGroupEvent::CycleSlip {
@@ -90,12 +83,7 @@ impl RateGroupService for RateGroups {
                 period_us: period_ns / 1000,
             });
         }
-        match group {
-            0 => ctx.tlm(RateGroupTlm::MaxTimeUs0(max_us)),
-            1 => ctx.tlm(RateGroupTlm::MaxTimeUs1(max_us)),
-            2 => ctx.tlm(RateGroupTlm::MaxTimeUs2(max_us)),
-            _ => ctx.tlm(RateGroupTlm::MaxTimeUs3(max_us)),
-        }
+        ctx.tlm(RateGroupTlm::MaxTimeUs(self.max_ns.map(|ns| ns / 1000)));
         ctx.tlm(RateGroupTlm::Slips(self.slips.iter().sum()));
         ctx.tlm(RateGroupTlm::Cycles(self.cycles));
     }

@@ -1,6 +1,8 @@
 //! The telemetry channel service: at its rate group's rate, packs every channel written
 //! since the last packing into telemetry packets for the downlink. Channels declared
-//! `on_change` are only marked written when their value changed.
+//! `on_change` are only marked written when their value changed. A packet holds at most
+//! [`MAX_TLM_ENTRIES`] values and at most as many bytes as fit [`MAX_PACKET`]: structured
+//! values (arrays, structs) are larger, so fewer of them share a packet.
 
 use crate::bus::TlmSlot;
 use crate::component::{Component, ComponentKind, Ctx, Outbox, PortNum};
@@ -29,11 +31,12 @@ crate::telemetry! {
     }
 }
 
-/// The longest encoding of one telemetry entry (id, time and value as postcard varints).
-const MAX_ENTRY_BYTES: usize = 32;
+/// The longest encoding of one telemetry entry (id, time and a structured value).
+const MAX_ENTRY_BYTES: usize = TlmEntry::MAX_ENCODED;
 /// Bytes available for the entries of one packet: [`MAX_PACKET`] less the longest header
 /// (version, kind, sequence number, time), the body's tag and length, and the CRC.
 const ENTRY_BUDGET: usize = MAX_PACKET - 16 - 2 - 4;
+const _: () = assert!(MAX_ENTRY_BYTES <= ENTRY_BUDGET, "the largest entry fits a packet");
 
 /// Output ports of the telemetry service.
 #[derive(Clone, Debug, PartialEq)]
@@ -102,7 +105,8 @@ impl TelemetryService for TlmChan {
                 time: s.time,
                 value: s.value,
             };
-            // Large values can make 24 entries longer than a packet: split by size too.
+            // Large (structured) values can make 24 entries longer than a packet: split by
+            // encoded size too.
             let mut tmp = [0u8; MAX_ENTRY_BYTES];
             let size = postcard::to_slice(&entry, &mut tmp).map_or(MAX_ENTRY_BYTES, |b| b.len());
             if pkt.entries.len() == MAX_TLM_ENTRIES || bytes + size > ENTRY_BUDGET {

@@ -400,8 +400,13 @@ impl TestDeployment {
             .map(|r| r.status)
     }
 
-    /// The latest value of a channel the ground received, by dictionary name.
+    /// The latest value of a scalar channel the ground received, by dictionary name.
     pub fn ground_tlm(&self, name: &str) -> Option<kernel::Value> {
+        self.ground_tlm_value(name).and_then(|v| v.as_scalar())
+    }
+
+    /// The latest value of a channel (any shape) the ground received, by dictionary name.
+    pub fn ground_tlm_value(&self, name: &str) -> Option<kernel::TlmValue> {
         self.ground
             .comp
             .tlm
