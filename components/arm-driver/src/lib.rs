@@ -22,7 +22,7 @@
 //! still bad). Nothing here allocates, panics or loops without bound.
 
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
-use kernel::{CmdStatus, Component, ComponentKind};
+use kernel::{CmdStatus, Component, ComponentKind, Pose, Quat, Vec3};
 use wam::{ArmState, JointCmd, JointFeedback, JointTarget, Joints, N_JOINTS, all_finite};
 
 pub mod model {
@@ -85,26 +85,11 @@ kernel::events! {
 kernel::telemetry! {
     /// Telemetry of the arm driver.
     pub enum ArmDriverTlm {
-        /// Measured position of joint 1.
-        Q1 = 0x00: f64 in "rad",
-        /// Measured position of joint 2.
-        Q2 = 0x01: f64 in "rad",
-        /// Measured position of joint 3.
-        Q3 = 0x02: f64 in "rad",
-        /// Measured position of joint 4.
-        Q4 = 0x03: f64 in "rad",
-        /// Measured position of joint 5.
-        Q5 = 0x04: f64 in "rad",
-        /// Measured position of joint 6.
-        Q6 = 0x05: f64 in "rad",
-        /// Measured position of joint 7.
-        Q7 = 0x06: f64 in "rad",
-        /// Cutter tip x in the base frame (nominal FK).
-        TipX = 0x07: f64 in "m",
-        /// Cutter tip y in the base frame (nominal FK).
-        TipY = 0x08: f64 in "m",
-        /// Cutter tip z in the base frame (nominal FK).
-        TipZ = 0x09: f64 in "m",
+        /// Measured joint positions, joints 1..7.
+        Q = 0x00: [f64; 7] in "rad",
+        /// Cutter tip pose in the base frame (nominal FK): position (m) and orientation
+        /// (unit quaternion, w >= 0).
+        TipPose = 0x07: Pose in "m",
         /// The drive is enabled and accepting targets.
         Enabled = 0x0A: bool [on_change],
         /// A fault is latched.
@@ -527,17 +512,8 @@ impl ArmDriver {
     }
 
     fn telemetry(&self, ctx: &mut Ctx<'_, Self>, s: &ArmState) {
-        let q = &s.q;
-        ctx.tlm(ArmDriverTlm::Q1(q[0]));
-        ctx.tlm(ArmDriverTlm::Q2(q[1]));
-        ctx.tlm(ArmDriverTlm::Q3(q[2]));
-        ctx.tlm(ArmDriverTlm::Q4(q[3]));
-        ctx.tlm(ArmDriverTlm::Q5(q[4]));
-        ctx.tlm(ArmDriverTlm::Q6(q[5]));
-        ctx.tlm(ArmDriverTlm::Q7(q[6]));
-        ctx.tlm(ArmDriverTlm::TipX(s.tip_p.x));
-        ctx.tlm(ArmDriverTlm::TipY(s.tip_p.y));
-        ctx.tlm(ArmDriverTlm::TipZ(s.tip_p.z));
+        ctx.tlm(ArmDriverTlm::Q(s.q));
+        ctx.tlm(ArmDriverTlm::TipPose(tip_pose(s)));
         ctx.tlm(ArmDriverTlm::Enabled(s.enabled));
         ctx.tlm(ArmDriverTlm::Faulted(self.faulted));
         ctx.tlm(ArmDriverTlm::FaultCount(self.fault_count));
@@ -676,4 +652,18 @@ impl Component for ArmDriver {
         }
         Ok(())
     }
+}
+
+/// The cutter tip's pose in the base frame as telemetry: the state's FK position and
+/// orientation (unit quaternion, scalar first, `w >= 0`).
+pub fn tip_pose(s: &ArmState) -> Pose {
+    let [w, x, y, z] = wam::Pose {
+        r: s.tip_r,
+        p: s.tip_p,
+    }
+    .quaternion_wxyz();
+    Pose::new(
+        Vec3::new(s.tip_p.x, s.tip_p.y, s.tip_p.z),
+        Quat::new(w, x, y, z),
+    )
 }

@@ -163,15 +163,21 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
     // Disabled: it holds the measured position.
     assert_eq!(last_command(&r.h).expect("a command").q, Q0);
     // Telemetry: joints and tip.
-    for (i, name) in ["Q1", "Q2", "Q3", "Q4", "Q5", "Q6", "Q7"]
-        .iter()
-        .enumerate()
-    {
-        assert_eq!(r.h.tlm_f64(name), Q0[i]);
+    assert_eq!(r.h.tlm_as::<[f64; 7]>("Q"), Q0);
+    let pose = r.h.tlm_as::<kernel::Pose>("TipPose");
+    let p = [pose.p.x, pose.p.y, pose.p.z];
+    for (got, want) in p.iter().zip(tip.p.iter()) {
+        assert!((got - want).abs() < 1e-12, "tip position {p:?}");
     }
-    assert!((r.h.tlm_f64("TipX") - tip.p.x).abs() < 1e-12);
-    assert!((r.h.tlm_f64("TipY") - tip.p.y).abs() < 1e-12);
-    assert!((r.h.tlm_f64("TipZ") - tip.p.z).abs() < 1e-12);
+    let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        pose.q.w, pose.q.x, pose.q.y, pose.q.z,
+    ));
+    assert!((pose.q.w.powi(2) + pose.q.x.powi(2) + pose.q.y.powi(2) + pose.q.z.powi(2) - 1.0).abs() < 1e-12);
+    assert!(pose.q.w >= 0.0);
+    assert!(
+        (q.to_rotation_matrix().into_inner() - tip.r).norm() < 1e-12,
+        "the quaternion is the tip's orientation"
+    );
     assert_eq!(r.h.tlm("Enabled"), Some(Value::Bool(false)));
     assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(false)));
     assert_eq!(r.h.tlm("Mode"), Some(Value::U8(Mode::Disabled as u8)));

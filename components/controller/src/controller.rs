@@ -683,18 +683,13 @@ impl HybridController {
         }
         ctx.tlm(ControllerTlm::DesiredForce(t.fd));
         ctx.tlm(ControllerTlm::IntegralTerm(t.integral_term));
-        ctx.tlm(ControllerTlm::CmdX(self.p_cmd.x));
-        ctx.tlm(ControllerTlm::CmdY(self.p_cmd.y));
-        ctx.tlm(ControllerTlm::CmdZ(self.p_cmd.z));
-        ctx.tlm(ControllerTlm::MeasX(self.arm.tip_p.x));
-        ctx.tlm(ControllerTlm::MeasY(self.arm.tip_p.y));
-        ctx.tlm(ControllerTlm::MeasZ(self.arm.tip_p.z));
-        ctx.tlm(ControllerTlm::TwistVx(t.v[0]));
-        ctx.tlm(ControllerTlm::TwistVy(t.v[1]));
-        ctx.tlm(ControllerTlm::TwistVz(t.v[2]));
-        ctx.tlm(ControllerTlm::TwistWx(t.w[0]));
-        ctx.tlm(ControllerTlm::TwistWy(t.w[1]));
-        ctx.tlm(ControllerTlm::TwistWz(t.w[2]));
+        let v3 = |v: &nalgebra::Vector3<f64>| kernel::Vec3::new(v.x, v.y, v.z);
+        ctx.tlm(ControllerTlm::CmdPos(v3(&self.p_cmd)));
+        ctx.tlm(ControllerTlm::MeasPos(v3(&self.arm.tip_p)));
+        ctx.tlm(ControllerTlm::Twist(crate::defs::Twist {
+            v: kernel::Vec3::new(t.v[0], t.v[1], t.v[2]),
+            w: kernel::Vec3::new(t.w[0], t.w[1], t.w[2]),
+        }));
         ctx.tlm(ControllerTlm::CorrWx(t.corr[0]));
         ctx.tlm(ControllerTlm::CorrWy(t.corr[1]));
         ctx.tlm(ControllerTlm::CutDistance(self.cut_distance));

@@ -158,6 +158,20 @@ kernel::events! {
     }
 }
 
+kernel::tlm_struct! {
+    /// A twist as telemetry: linear and angular velocity.
+    #[derive(Default)]
+    pub struct Twist {
+        /// Linear velocity (m/s).
+        pub v: Vec3,
+        /// Angular velocity (rad/s).
+        pub w: Vec3,
+    }
+}
+
+use kernel::Vec3;
+use Twist as TwistTlm;
+
 kernel::telemetry! {
     /// Channels of the hybrid controller (positions in the base frame, twists in the cutter frame).
     pub enum ControllerTlm {
@@ -171,30 +185,12 @@ kernel::telemetry! {
         ForceError = 0x03: f64 in "N",
         /// The integral term of the force law (its share of v_z).
         IntegralTerm = 0x04: f64 in "m/s",
-        /// Commanded tip x.
-        CmdX = 0x05: f64 in "m",
-        /// Commanded tip y.
-        CmdY = 0x06: f64 in "m",
-        /// Commanded tip z.
-        CmdZ = 0x07: f64 in "m",
-        /// Measured tip x.
-        MeasX = 0x08: f64 in "m",
-        /// Measured tip y.
-        MeasY = 0x09: f64 in "m",
-        /// Measured tip z.
-        MeasZ = 0x0A: f64 in "m",
-        /// Commanded speed along x_c.
-        TwistVx = 0x0B: f64 in "m/s",
-        /// Commanded speed along y_c.
-        TwistVy = 0x0C: f64 in "m/s",
-        /// Commanded speed along z_c.
-        TwistVz = 0x0D: f64 in "m/s",
-        /// Commanded rate about x_c.
-        TwistWx = 0x0E: f64 in "rad/s",
-        /// Commanded rate about y_c.
-        TwistWy = 0x0F: f64 in "rad/s",
-        /// Commanded rate about z_c.
-        TwistWz = 0x10: f64 in "rad/s",
+        /// Commanded tip position.
+        CmdPos = 0x05: Vec3 in "m",
+        /// Measured tip position.
+        MeasPos = 0x08: Vec3 in "m",
+        /// Commanded twist in the cutter frame: linear `v` (m/s) and angular `w` (rad/s).
+        Twist = 0x0B: TwistTlm in "m/s, rad/s",
         /// Correction rate applied about x_c.
         CorrWx = 0x11: f64 in "rad/s",
         /// Correction rate applied about y_c.

@@ -7,6 +7,7 @@ use controller::model::WamModel;
 use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
 use kernel::CmdStatus;
 use kernel::Value;
+use controller::defs::Twist;
 use kernel::harness::Harness;
 use nalgebra::{Matrix3, Vector3};
 use wam::{ArmState, Correction, JointTarget, Joints, MotionSetpoint, Wrench};
@@ -171,7 +172,7 @@ fn force_below_desired_moves_the_tip_along_minus_z_c() {
         d.x.abs() < 1e-5 && d.y.abs() < 1e-5,
         "only along z_c: {d:?}"
     );
-    assert!(r.h.tlm_f64("TwistVz") < 0.0);
+    assert!(r.h.tlm_as::<Twist>("Twist").v.z < 0.0);
     assert_eq!(r.h.tlm_f64("ForceError"), 2.0);
 }
 
@@ -203,9 +204,9 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
         r.h.tlm_f64("IntegralTerm")
     );
     assert!(
-        (r.h.tlm_f64("TwistVz") + 0.0095).abs() < 1e-9,
+        (r.h.tlm_as::<Twist>("Twist").v.z + 0.0095).abs() < 1e-9,
         "{}",
-        r.h.tlm_f64("TwistVz")
+        r.h.tlm_as::<Twist>("Twist").v.z
     );
     // 1 N of error: kp e + the integral would pass the 10 mm/s limit; the integral stops
     // growing where the output saturates (7 mm/s), below its clamp.
@@ -216,7 +217,7 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     let it = r.h.tlm_f64("IntegralTerm");
     assert!(it > -0.0071 && it < -0.0069, "{it}");
     assert!(
-        (r.h.tlm_f64("TwistVz") + 0.01).abs() < 1e-4,
+        (r.h.tlm_as::<Twist>("Twist").v.z + 0.01).abs() < 1e-4,
         "at the limit, within one step"
     );
     // A large error saturates v_z by the P term alone: the integral does not grow at all.
@@ -228,7 +229,7 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     );
     r.wrench = wrench(0.0, 2.0);
     r.run(500);
-    assert_eq!(r.h.tlm_f64("TwistVz"), -0.01, "at the normal speed limit");
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.z, -0.01, "at the normal speed limit");
     assert_eq!(r.h.comp.force_integral(), 0.0);
 }
 
@@ -251,7 +252,7 @@ fn operator_vx_moves_the_tip_along_x_c() {
     // An inactive stream does not move the tip.
     r.motion.active = false;
     r.run(10);
-    assert_eq!(r.h.tlm_f64("TwistVx"), 0.0);
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0);
 }
 
 #[test]
@@ -267,7 +268,7 @@ fn start_cut_speed_overrides_the_operator_and_the_cut_stops_at_its_length() {
         Some(CmdStatus::Ok)
     );
     r.run(2);
-    assert_eq!(r.h.tlm_f64("TwistVx"), 0.02);
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.02);
     r.run(600);
     assert_eq!(r.mode(), Mode::Hold);
     let e = r.h.assert_event("CutComplete");
@@ -287,7 +288,7 @@ fn the_fixture_lets_the_operator_move_inside_the_band_and_pulls_back_outside() {
         active: true,
     };
     r.run(100);
-    assert_eq!(r.h.tlm_f64("TwistVy"), 0.004);
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.y, 0.004);
     assert!((r.h.tlm_f64("LateralError") - 0.0004).abs() < 1e-5);
     // Pushing on for 2 s: held at the band's edge.
     r.run(2000);
@@ -303,9 +304,9 @@ fn the_fixture_lets_the_operator_move_inside_the_band_and_pulls_back_outside() {
     );
     r.tick();
     assert!(
-        r.h.tlm_f64("TwistVy") < -0.005,
+        r.h.tlm_as::<Twist>("Twist").v.y < -0.005,
         "pulled back: {}",
-        r.h.tlm_f64("TwistVy")
+        r.h.tlm_as::<Twist>("Twist").v.y
     );
     r.run(2000);
     let lat = r.h.tlm_f64("LateralError");
@@ -372,8 +373,8 @@ fn force_over_the_limit_stops_and_retracts_then_holds() {
     let e = r.h.assert_event("ForceLimit");
     assert_eq!(e.args[0].as_f64(), 25.0);
     assert_eq!(r.mode_changes().last(), Some(&(3, 4, 4)));
-    assert_eq!(r.h.tlm_f64("TwistVx"), 0.0, "motion stopped");
-    assert!(r.h.tlm_f64("TwistVz") > 0.0, "moving off along +z_c");
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0, "motion stopped");
+    assert!(r.h.tlm_as::<Twist>("Twist").v.z > 0.0, "moving off along +z_c");
     // 10 mm at 10 mm/s, then HOLD.
     r.wrench = wrench(0.0, 0.0);
     r.run(1005);
@@ -544,8 +545,8 @@ fn nan_motion_or_correction_is_ignored_with_an_event() {
             .collect();
     assert!(ports.contains(&0.0) && ports.contains(&1.0));
     assert!(ports.len() <= 10, "throttled");
-    assert_eq!(r.h.tlm_f64("TwistVx"), 0.0);
-    assert_eq!(r.h.tlm_f64("TwistWy"), 0.0);
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0);
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").w.y, 0.0);
     assert!(r.last_target().q.iter().all(|v| v.is_finite()));
 }
 
@@ -760,7 +761,7 @@ fn approach_moves_down_until_contact_or_gives_up() {
     );
     r.run(250);
     assert_eq!(r.mode(), Mode::Approach);
-    assert_eq!(r.h.tlm_f64("TwistVz"), -0.002);
+    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.z, -0.002);
     assert!(r.tip_moved().z < -4e-4);
     r.wrench = wrench(0.0, 1.5);
     r.tick();

@@ -46,7 +46,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const NT: usize = 25;
+const NT: usize = 16;
 const NE: usize = 19;
 
 #[test]

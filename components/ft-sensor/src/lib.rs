@@ -90,21 +90,31 @@ kernel::events! {
     }
 }
 
+/// The F/T sensor's telemetry types.
+pub mod tlm {
+    use kernel::Vec3;
+
+    kernel::tlm_struct! {
+        /// A wrench as telemetry: force and moment.
+        #[derive(Default)]
+        pub struct Wrench {
+            /// Force (N).
+            pub f: Vec3,
+            /// Moment (N m).
+            pub m: Vec3,
+        }
+    }
+}
+
+use kernel::Vec3;
+use tlm::Wrench as WrenchTlm;
+
 kernel::telemetry! {
     /// Telemetry of the F/T sensor.
     pub enum FtSensorTlm {
-        /// Force along x_c at the tip (filtered).
-        Fx = 0x00: f64 in "N",
-        /// Force along y_c at the tip (filtered).
-        Fy = 0x01: f64 in "N",
-        /// Normal force along z_c at the tip (filtered; positive pressing into the surface).
-        Fz = 0x02: f64 in "N",
-        /// Moment about x_c at the tip (filtered).
-        Mx = 0x03: f64 in "N m",
-        /// Moment about y_c at the tip (filtered).
-        My = 0x04: f64 in "N m",
-        /// Moment about z_c at the tip (filtered).
-        Mz = 0x05: f64 in "N m",
+        /// The wrench at the tip in the cutter frame (filtered): force `f` (N; `f.z` the
+        /// normal force, positive pressing into the surface) and moment `m` (N m).
+        Wrench = 0x00: WrenchTlm in "N, N m",
         /// A channel is saturated.
         Saturated = 0x06: bool [on_change],
         /// Some fault is present (the wrench is invalid).
@@ -445,12 +455,10 @@ impl FtSensor {
 
     fn telemetry(&self, ctx: &mut Ctx<'_, Self>) {
         let o = &self.out;
-        ctx.tlm(FtSensorTlm::Fx(o.f.x));
-        ctx.tlm(FtSensorTlm::Fy(o.f.y));
-        ctx.tlm(FtSensorTlm::Fz(o.f.z));
-        ctx.tlm(FtSensorTlm::Mx(o.m.x));
-        ctx.tlm(FtSensorTlm::My(o.m.y));
-        ctx.tlm(FtSensorTlm::Mz(o.m.z));
+        ctx.tlm(FtSensorTlm::Wrench(WrenchTlm {
+            f: Vec3::new(o.f.x, o.f.y, o.f.z),
+            m: Vec3::new(o.m.x, o.m.y, o.m.z),
+        }));
         ctx.tlm(FtSensorTlm::Saturated(self.cond & SAT != 0));
         ctx.tlm(FtSensorTlm::Faulted(self.cond != 0));
         ctx.tlm(FtSensorTlm::StaleCount(self.stale_count));

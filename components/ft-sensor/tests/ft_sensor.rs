@@ -182,8 +182,11 @@ fn pressing_gives_positive_fz_at_the_tip_with_the_weight_removed_in_two_orientat
             w.f.z
         );
         // Telemetry carries the tip wrench.
-        assert_eq!(r.h.tlm_f64("Fz"), w.f.z);
-        assert_eq!(r.h.tlm_f64("Mx"), w.m.x);
+        let t = r.h.tlm_as::<ft_sensor::tlm::Wrench>("Wrench");
+        assert_eq!(
+            [t.f.x, t.f.y, t.f.z, t.m.x, t.m.y, t.m.z],
+            [w.f.x, w.f.y, w.f.z, w.m.x, w.m.y, w.m.z]
+        );
         assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(false)));
     }
 }

@@ -8,7 +8,7 @@
 use crate::estimator::{Compensation, Estimate, Estimator, Observability, Sample, Update};
 use crate::params::{Method, ParamError, Params};
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
-use kernel::{CmdStatus, Component, ComponentKind};
+use kernel::{CmdStatus, Component, ComponentKind, Vec3};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use wam::{ArmState, Correction, Wrench};
 
@@ -51,12 +51,8 @@ kernel::telemetry! {
         AlphaSigmaDeg = 0x01: f64 in "deg",
         /// Estimated misalignment about x_c (0 until observable).
         BetaEDeg = 0x02: f64 in "deg",
-        /// Plate normal in the cutter frame, x.
-        NormalX = 0x03: f64,
-        /// Plate normal in the cutter frame, y.
-        NormalY = 0x04: f64,
-        /// Plate normal in the cutter frame, z.
-        NormalZ = 0x05: f64,
+        /// Plate normal in the cutter frame (unit vector).
+        Normal = 0x03: Vec3,
         /// Fitted stiffness (0 when not applied, as in the paper's Fig. 9).
         StiffnessNPerM = 0x06: f64 in "N/m",
         /// Correlation of (dz, df) over the window.
@@ -215,9 +211,8 @@ impl RegistrationComponent {
         ctx.tlm(RegTlm::AlphaEDeg(alpha_deg));
         ctx.tlm(RegTlm::AlphaSigmaDeg(e.alpha_sigma_rad.to_degrees()));
         ctx.tlm(RegTlm::BetaEDeg(e.beta_rad.unwrap_or(0.0).to_degrees()));
-        ctx.tlm(RegTlm::NormalX(e.normal_cutter[0]));
-        ctx.tlm(RegTlm::NormalY(e.normal_cutter[1]));
-        ctx.tlm(RegTlm::NormalZ(e.normal_cutter[2]));
+        let n = &e.normal_cutter;
+        ctx.tlm(RegTlm::Normal(Vec3::new(n[0], n[1], n[2])));
         ctx.tlm(RegTlm::StiffnessNPerM(e.stiffness_n_per_m().unwrap_or(0.0)));
         ctx.tlm(RegTlm::Correlation(e.correlation.unwrap_or(0.0)));
         ctx.tlm(RegTlm::Observability(match e.observability {
