@@ -57,6 +57,8 @@ fn tlm(topo: &Example, name: &str) -> Value {
         .unwrap_or_else(|| panic!("no channel {name}"));
     assert!(s.valid, "{name} never written");
     s.value
+        .as_scalar()
+        .unwrap_or_else(|| panic!("{name} is not a scalar"))
 }
 
 #[test]
@@ -221,9 +223,13 @@ fn dictionary_lists_everything_with_unique_ids() {
         .as_array()
         .unwrap()
         .iter()
-        .find(|c| c["name"] == "rg.MAX_TIME_US0")
+        .find(|c| c["name"] == "rg.MAX_TIME_US")
         .unwrap();
     assert_eq!(ch["unit"], "us");
+    assert_eq!(
+        ch["type"],
+        serde_json::json!({"kind": "array", "elem": "u64", "len": 4})
+    );
     let p = d["parameters"]
         .as_array()
         .unwrap()

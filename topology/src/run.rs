@@ -9,7 +9,7 @@ use crate::flight::Flight;
 use arm_driver::ArmDriver;
 use controller::HybridController;
 use ft_sensor::FtSensor;
-use kernel::Value;
+use kernel::{TlmValue, Value};
 use kernel::packet::{Body, CommandPacket, Packet};
 use kernel::svc::dispatcher::Dispatcher;
 use kernel::svc::event_log::EventLog;
@@ -197,6 +197,13 @@ fn slot_index(name: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("no telemetry channel {name}"))
 }
 
+/// The CSV columns of every telemetry slot, in the deployment's order: structured
+/// channels flattened (`arm.Q[0]` .. `arm.Q[6]`, `arm.TIP_POSE.p.x` ..), see
+/// [`kernel::dictionary::columns`].
+pub fn column_names() -> Vec<String> {
+    kernel::dictionary::columns(Flight::INSTANCES)
+}
+
 /// The dictionary names of every telemetry slot, in the deployment's order.
 pub fn channel_names() -> Vec<String> {
     let mut v = Vec::new();
@@ -298,7 +305,7 @@ impl FlightRun {
             Some(p) => {
                 let f = std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?;
                 let mut w = std::io::BufWriter::new(f);
-                let header = channel_names().join(",");
+                let header = column_names().join(",");
                 writeln!(w, "t_s,{header}").map_err(|e| e.to_string())?;
                 let every = (1e6 / options.csv_rate_hz.clamp(0.1, 1000.0)).round() as u64;
                 Some((w, every.max(1000)))
@@ -350,6 +357,10 @@ impl FlightRun {
     }
 
     fn slot(&self, i: usize) -> Option<Value> {
+        self.slot_value(i).and_then(|v| v.as_scalar())
+    }
+
+    fn slot_value(&self, i: usize) -> Option<TlmValue> {
         self.topo
             .telemetry()
             .nth(i)
@@ -377,9 +388,12 @@ impl FlightRun {
         if let Some((w, every)) = &mut self.csv {
             if us % *every == 0 {
                 let _ = write!(w, "{}", us as f64 * 1e-6);
-                for s in self.topo.telemetry() {
-                    let v = if s.valid { s.value.as_f64() } else { f64::NAN };
-                    let _ = write!(w, ",{v}");
+                let defs = Flight::INSTANCES.iter().flat_map(|i| i.channels);
+                for (s, def) in self.topo.telemetry().zip(defs) {
+                    for k in 0..def.ty.scalars() {
+                        let v = s.value.get(k).filter(|_| s.valid);
+                        let _ = write!(w, ",{}", v.map_or(f64::NAN, |v| v.as_f64()));
+                    }
                 }
                 let _ = writeln!(w);
             }
@@ -433,9 +447,31 @@ impl FlightRun {
         self.feeder.stop();
     }
 
-    /// The latest value of a telemetry channel, by dictionary name.
+    /// The latest value of a scalar telemetry channel by dictionary name (`ctrl.MODE`),
+    /// or of one scalar of a structured channel by column name (`arm.Q[2]`,
+    /// `arm.TIP_POSE.p.z`, see [`column_names`]).
     pub fn tlm(&self, name: &str) -> Option<Value> {
-        slot_index(name).ok().and_then(|i| self.slot(i))
+        if let Ok(i) = slot_index(name) {
+            return self.slot(i);
+        }
+        let names = channel_names();
+        let defs = Flight::INSTANCES.iter().flat_map(|i| i.channels);
+        names.iter().zip(defs).enumerate().find_map(|(i, (n, d))| {
+            let k = d.ty.column_index(n, name)?;
+            self.slot_value(i)?.get(k)
+        })
+    }
+
+    /// The latest value of a telemetry channel of any shape, by dictionary name
+    /// (`arm.TIP_POSE`), flattened.
+    pub fn tlm_value(&self, name: &str) -> Option<TlmValue> {
+        slot_index(name).ok().and_then(|i| self.slot_value(i))
+    }
+
+    /// The latest value of a telemetry channel as `T` (e.g. `[f64; 7]` for `arm.Q`,
+    /// `kernel::Pose` for `arm.TIP_POSE`); None if never written or of another shape.
+    pub fn tlm_as<T: kernel::TlmData>(&self, name: &str) -> Option<T> {
+        self.tlm_value(name)?.to::<T>()
     }
 
     /// The names of the fault events (WARNING_HI and FATAL) that went down, with counts.
