@@ -36,7 +36,11 @@ fn json_columns(name: &str, ty: &Json, out: &mut Vec<String>) {
         }
     } else if ty["kind"] == "struct" {
         for f in ty["fields"].as_array().unwrap() {
-            json_columns(&format!("{name}.{}", f["name"].as_str().unwrap()), &f["ty"], out);
+            json_columns(
+                &format!("{name}.{}", f["name"].as_str().unwrap()),
+                &f["ty"],
+                out,
+            );
         }
     } else {
         panic!("unknown type {ty}");
@@ -65,10 +69,19 @@ fn the_flight_dictionary_lists_structured_channels_with_their_types() {
     assert_eq!(channel(&d, "ctrl.MEAS_POS")["type"], vec3());
     let wrench = channel(&d, "ft.WRENCH");
     assert_eq!(wrench["type"]["name"], "Wrench");
-    assert_eq!(wrench["type"]["fields"][1], json!({"name": "m", "ty": vec3()}));
-    assert_eq!(channel(&d, "ctrl.TWIST")["type"]["fields"][0], json!({"name": "v", "ty": vec3()}));
+    assert_eq!(
+        wrench["type"]["fields"][1],
+        json!({"name": "m", "ty": vec3()})
+    );
+    assert_eq!(
+        channel(&d, "ctrl.TWIST")["type"]["fields"][0],
+        json!({"name": "v", "ty": vec3()})
+    );
     let rg = channel(&d, "rg.MAX_TIME_US");
-    assert_eq!(rg["type"], json!({"kind": "array", "elem": "u64", "len": 4}));
+    assert_eq!(
+        rg["type"],
+        json!({"kind": "array", "elem": "u64", "len": 4})
+    );
     assert_eq!(rg["update"], "on_change");
     // Scalar channels keep their plain type names.
     assert_eq!(channel(&d, "ctrl.MODE")["type"], "u8");
@@ -80,8 +93,18 @@ fn the_flight_dictionary_lists_structured_channels_with_their_types() {
         .map(|c| c["name"].as_str().unwrap())
         .collect();
     for old in [
-        "arm.Q1", "arm.Q7", "arm.TIP_X", "arm.TIP_Z", "reg.NORMAL_X", "rg.MAX_TIME_US0",
-        "ft.FX", "ft.MZ", "ctrl.CMD_X", "ctrl.MEAS_Z", "ctrl.TWIST_VX", "ctrl.TWIST_WZ",
+        "arm.Q1",
+        "arm.Q7",
+        "arm.TIP_X",
+        "arm.TIP_Z",
+        "reg.NORMAL_X",
+        "rg.MAX_TIME_US0",
+        "ft.FX",
+        "ft.MZ",
+        "ctrl.CMD_X",
+        "ctrl.MEAS_Z",
+        "ctrl.TWIST_VX",
+        "ctrl.TWIST_WZ",
     ] {
         assert!(!names.contains(&old), "{old} is still a channel");
     }
@@ -109,16 +132,25 @@ fn the_telemetry_csv_has_the_flattened_columns_and_the_slots_values() {
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let want: Vec<String> = std::iter::once("t_s".to_string()).chain(column_names()).collect();
+    let want: Vec<String> = std::iter::once("t_s".to_string())
+        .chain(column_names())
+        .collect();
     assert_eq!(header, want);
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
     assert!(rows.len() > 250, "{} rows", rows.len());
-    assert!(rows.iter().all(|r| r.len() == header.len()), "every row has every column");
+    assert!(
+        rows.iter().all(|r| r.len() == header.len()),
+        "every row has every column"
+    );
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let last = rows.last().unwrap();
-    assert!((last[0] - 2.99).abs() < 1e-9, "the last row is at 2.99 s: {}", last[0]);
+    assert!(
+        (last[0] - 2.99).abs() < 1e-9,
+        "the last row is at 2.99 s: {}",
+        last[0]
+    );
     let q: [f64; 7] = r.tlm_as("arm.Q").unwrap();
     for (k, qk) in q.iter().enumerate() {
         let name = format!("arm.Q[{k}]");
@@ -128,8 +160,14 @@ fn the_telemetry_csv_has_the_flattened_columns_and_the_slots_values() {
     let tip: Pose = r.tlm_as("arm.TIP_POSE").unwrap();
     assert_eq!(last[col("arm.TIP_POSE.p.z")], tip.p.z);
     assert_eq!(last[col("arm.TIP_POSE.q.w")], tip.q.w);
-    assert!(r.tlm("arm.TIP_POSE").is_none(), "a structured channel is not one scalar");
-    assert!(r.tlm_as::<[f64; 6]>("arm.Q").is_none(), "another shape does not decode");
+    assert!(
+        r.tlm("arm.TIP_POSE").is_none(),
+        "a structured channel is not one scalar"
+    );
+    assert!(
+        r.tlm_as::<[f64; 6]>("arm.Q").is_none(),
+        "another shape does not decode"
+    );
     // The tip pose is a pose: a unit quaternion in every row, the position where the
     // controller measures the tip.
     let qcols = ["w", "x", "y", "z"].map(|c| col(&format!("arm.TIP_POSE.q.{c}")));
@@ -141,7 +179,10 @@ fn the_telemetry_csv_has_the_flattened_columns_and_the_slots_values() {
     assert!((meas.z - tip.p.z).abs() < 1e-3, "{meas:?} vs {tip:?}");
     // The wrench's normal force is the controller's measured normal force.
     let fz = last[col("ft.WRENCH.f.z")];
-    assert!((fz - r.tlm("ctrl.NORMAL_FORCE").unwrap().as_f64()).abs() < 1.0, "{fz}");
+    assert!(
+        (fz - r.tlm("ctrl.NORMAL_FORCE").unwrap().as_f64()).abs() < 1.0,
+        "{fz}"
+    );
     assert!(fz > 1.0, "cutting: pressing into the blanket ({fz} N)");
     let _ = std::fs::remove_dir_all(&dir);
 }

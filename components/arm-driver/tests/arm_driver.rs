@@ -172,7 +172,10 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
     let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
         pose.q.w, pose.q.x, pose.q.y, pose.q.z,
     ));
-    assert!((pose.q.w.powi(2) + pose.q.x.powi(2) + pose.q.y.powi(2) + pose.q.z.powi(2) - 1.0).abs() < 1e-12);
+    assert!(
+        (pose.q.w.powi(2) + pose.q.x.powi(2) + pose.q.y.powi(2) + pose.q.z.powi(2) - 1.0).abs()
+            < 1e-12
+    );
     assert!(pose.q.w >= 0.0);
     assert!(
         (q.to_rotation_matrix().into_inner() - tip.r).norm() < 1e-12,

@@ -169,8 +169,8 @@ kernel::tlm_struct! {
     }
 }
 
-use kernel::Vec3;
 use Twist as TwistTlm;
+use kernel::Vec3;
 
 kernel::telemetry! {
     /// Channels of the hybrid controller (positions in the base frame, twists in the cutter frame).

@@ -3,11 +3,11 @@
 //! and dig-in reports; the joint targets are checked through FK of the target joints.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use controller::defs::Twist;
 use controller::model::WamModel;
 use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
 use kernel::CmdStatus;
 use kernel::Value;
-use controller::defs::Twist;
 use kernel::harness::Harness;
 use nalgebra::{Matrix3, Vector3};
 use wam::{ArmState, Correction, JointTarget, Joints, MotionSetpoint, Wrench};
@@ -229,7 +229,11 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     );
     r.wrench = wrench(0.0, 2.0);
     r.run(500);
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.z, -0.01, "at the normal speed limit");
+    assert_eq!(
+        r.h.tlm_as::<Twist>("Twist").v.z,
+        -0.01,
+        "at the normal speed limit"
+    );
     assert_eq!(r.h.comp.force_integral(), 0.0);
 }
 
@@ -374,7 +378,10 @@ fn force_over_the_limit_stops_and_retracts_then_holds() {
     assert_eq!(e.args[0].as_f64(), 25.0);
     assert_eq!(r.mode_changes().last(), Some(&(3, 4, 4)));
     assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0, "motion stopped");
-    assert!(r.h.tlm_as::<Twist>("Twist").v.z > 0.0, "moving off along +z_c");
+    assert!(
+        r.h.tlm_as::<Twist>("Twist").v.z > 0.0,
+        "moving off along +z_c"
+    );
     // 10 mm at 10 mm/s, then HOLD.
     r.wrench = wrench(0.0, 0.0);
     r.run(1005);

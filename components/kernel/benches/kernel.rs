@@ -404,7 +404,7 @@ fn packets(c: &mut Criterion) {
             .push(TlmEntry {
                 id: 0x1000 + i,
                 time: t,
-                value: kernel::Value::F64(f64::from(i) * 0.5),
+                value: kernel::Value::F64(f64::from(i) * 0.5).into(),
             })
             .unwrap();
     }

@@ -181,6 +181,18 @@ macro_rules! events {
 /// assert_eq!(ToyTlm::DEFS[2].ty.scalars(), 7);
 /// assert_eq!(ToyTlm::Q([0.5; 7]).value().len(), 7);
 /// ```
+///
+/// A value of more than `MAX_TLM_SCALARS` scalars does not compile:
+///
+/// ```compile_fail
+/// kernel::telemetry! {
+///     /// Too big.
+///     pub enum BigTlm {
+///         /// Seventeen scalars.
+///         Big = 0x00: [f64; 17],
+///     }
+/// }
+/// ```
 #[macro_export]
 macro_rules! telemetry {
     (

@@ -269,9 +269,7 @@ impl TlmValue {
 
     /// True when scalar `i` is `v`, bit for bit.
     fn bits_eq_at(&self, i: usize, v: &Value) -> bool {
-        i < self.len()
-            && self.tys.get(i) == Some(&v.ty())
-            && self.bits.get(i) == Some(&v.to_bits())
+        i < self.len() && self.tys.get(i) == Some(&v.ty()) && self.bits.get(i) == Some(&v.to_bits())
     }
 }
 
@@ -340,14 +338,14 @@ impl<'de> Deserialize<'de> for TlmValue {
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 write!(f, "at most {MAX_TLM_SCALARS} scalar values")
             }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<TlmValue, A::Error> {
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut a: A,
+            ) -> Result<TlmValue, A::Error> {
                 let mut t = TlmValue::new();
                 while let Some(v) = a.next_element::<Value>()? {
                     if !t.push(v) {
-                        return Err(serde::de::Error::invalid_length(
-                            MAX_TLM_SCALARS + 1,
-                            &self,
-                        ));
+                        return Err(serde::de::Error::invalid_length(MAX_TLM_SCALARS + 1, &self));
                     }
                 }
                 Ok(t)
@@ -425,7 +423,10 @@ macro_rules! scalar_data {
 scalar_data!(bool, u8, u16, u32, u64, i8, i16, i32, i64, f32, f64);
 
 impl<S: Scalar + Default, const N: usize> TlmData for [S; N] {
-    const TYPE: TlmType = TlmType::Array { elem: S::TYPE, len: N };
+    const TYPE: TlmType = TlmType::Array {
+        elem: S::TYPE,
+        len: N,
+    };
 
     fn for_each_scalar(&self, f: &mut impl FnMut(Value)) {
         for x in self {
@@ -610,7 +611,9 @@ mod tests {
         assert_eq!(v.to::<[f64; 7]>(), Some(want));
         assert_eq!(
             Pose::TYPE.columns("a.P"),
-            ["a.P.p.x", "a.P.p.y", "a.P.p.z", "a.P.q.w", "a.P.q.x", "a.P.q.y", "a.P.q.z"]
+            [
+                "a.P.p.x", "a.P.p.y", "a.P.p.z", "a.P.q.w", "a.P.q.x", "a.P.q.y", "a.P.q.z"
+            ]
         );
         assert_eq!(<[u64; 2]>::TYPE.columns("rg.M"), ["rg.M[0]", "rg.M[1]"]);
         assert_eq!(<f64 as TlmData>::TYPE.columns("x.Y"), ["x.Y"]);
@@ -624,16 +627,28 @@ mod tests {
     fn store_compares_bitwise() {
         let mut slot = TlmValue::new();
         assert!([1.0f64, f64::NAN].store(&mut slot, true));
-        assert!(!([1.0f64, f64::NAN].store(&mut slot, true)), "NaN to NaN: no change");
+        assert!(
+            !([1.0f64, f64::NAN].store(&mut slot, true)),
+            "NaN to NaN: no change"
+        );
         assert!([1.0f64, -0.0].store(&mut slot, true));
-        assert!([1.0f64, 0.0].store(&mut slot, true), "-0.0 to 0.0 is a change");
-        assert!([1.0f64, 0.0].store(&mut slot, false), "always written when asked");
+        assert!(
+            [1.0f64, 0.0].store(&mut slot, true),
+            "-0.0 to 0.0 is a change"
+        );
+        assert!(
+            [1.0f64, 0.0].store(&mut slot, false),
+            "always written when asked"
+        );
         let mut s = TlmValue::new();
         assert!(2.5f64.store(&mut s, true));
         assert!(!2.5f64.store(&mut s, true));
         assert!(2.5f32.store(&mut s, true), "another type is a change");
         assert_eq!(s, Value::F32(2.5));
-        assert!(Vec3::new(1.0, 2.0, 3.0).store(&mut s, true), "another shape");
+        assert!(
+            Vec3::new(1.0, 2.0, 3.0).store(&mut s, true),
+            "another shape"
+        );
         assert_eq!(s.len(), 3);
     }
 
@@ -642,7 +657,13 @@ mod tests {
         crate::tlm_struct! {
             struct Mixed { a: u8, b: [i16; 2], c: bool, d: f32, e: u64 }
         }
-        let m = Mixed { a: 7, b: [-3, 300], c: true, d: -1.5, e: u64::MAX };
+        let m = Mixed {
+            a: 7,
+            b: [-3, 300],
+            c: true,
+            d: -1.5,
+            e: u64::MAX,
+        };
         let v = TlmValue::of(&m);
         let mut buf = [0u8; 128];
         let bytes = postcard::to_slice(&v, &mut buf).unwrap();
@@ -658,6 +679,9 @@ mod tests {
         let bytes = postcard::to_allocvec(&vals).unwrap();
         assert!(postcard::from_bytes::<TlmValue>(&bytes).is_err());
         let ok = postcard::to_allocvec(&vals[..MAX_TLM_SCALARS]).unwrap();
-        assert_eq!(postcard::from_bytes::<TlmValue>(&ok).unwrap().len(), MAX_TLM_SCALARS);
+        assert_eq!(
+            postcard::from_bytes::<TlmValue>(&ok).unwrap().len(),
+            MAX_TLM_SCALARS
+        );
     }
 }

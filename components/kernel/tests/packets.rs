@@ -259,7 +259,10 @@ fn the_telemetry_service_never_builds_a_packet_too_long_to_encode() {
         value: worst_struct,
     };
     let n = postcard::to_slice(&largest, &mut bytes).unwrap().len();
-    assert!(n <= TlmEntry::MAX_ENCODED, "{n} bytes: MAX_ENCODED is a bound");
+    assert!(
+        n <= TlmEntry::MAX_ENCODED,
+        "{n} bytes: MAX_ENCODED is a bound"
+    );
     let mut counts = Vec::new();
     for value in [TlmValue::from(Value::I64(i64::MIN)), worst_struct] {
         // 30 fit the outbox (16 packets) even at two worst-case structured values each.
@@ -290,7 +293,10 @@ fn the_telemetry_service_never_builds_a_packet_too_long_to_encode() {
         }
         counts.push(pkts.len());
     }
-    assert!(counts[1] > counts[0], "structured values take more packets: {counts:?}");
+    assert!(
+        counts[1] > counts[0],
+        "structured values take more packets: {counts:?}"
+    );
 
     // Packed without the size check, they would not encode: a typed error, no panic.
     let mut t = TlmPacket::default();
@@ -344,7 +350,11 @@ fn json_columns(name: &str, ty: &serde_json::Value, out: &mut Vec<(String, Strin
         }
         Some("struct") => {
             for f in ty["fields"].as_array().unwrap() {
-                json_columns(&format!("{name}.{}", f["name"].as_str().unwrap()), &f["ty"], out);
+                json_columns(
+                    &format!("{name}.{}", f["name"].as_str().unwrap()),
+                    &f["ty"],
+                    out,
+                );
             }
         }
         k => panic!("unknown kind {k:?}"),
@@ -384,7 +394,10 @@ fn telemetry_of_every_shape_decodes_with_the_dictionary_type_alone() {
     // The ground side: the bytes and, per channel, the dictionary's JSON type.
     let dict: Vec<serde_json::Value> = ProbeTlm::DEFS.iter().map(|d| d.ty.to_json()).collect();
     assert_eq!(dict[0], serde_json::json!("f32"));
-    assert_eq!(dict[1], serde_json::json!({"kind": "array", "elem": "i32", "len": 5}));
+    assert_eq!(
+        dict[1],
+        serde_json::json!({"kind": "array", "elem": "i32", "len": 5})
+    );
     assert_eq!(dict[2]["kind"], "struct");
     assert_eq!(dict[2]["name"], "Probe");
     assert_eq!(dict[2]["fields"][1]["ty"]["name"], "Vec3");
@@ -395,7 +408,11 @@ fn telemetry_of_every_shape_decodes_with_the_dictionary_type_alone() {
     for e in &back.entries {
         let mut cols = Vec::new();
         json_columns(&format!("probe.{}", e.id), &dict[e.id as usize], &mut cols);
-        assert_eq!(cols.len(), e.value.len(), "as many scalars as the type names");
+        assert_eq!(
+            cols.len(),
+            e.value.len(),
+            "as many scalars as the type names"
+        );
         for ((name, ty), v) in cols.into_iter().zip(e.value.iter()) {
             assert_eq!(ty, type_name(&v), "{name} has its dictionary type");
             decoded.push((name, v.to_string()));
@@ -426,6 +443,9 @@ fn telemetry_of_every_shape_decodes_with_the_dictionary_type_alone() {
         .iter()
         .flat_map(|d| d.ty.columns(&format!("probe.{}", d.local)))
         .collect();
-    assert_eq!(kernel_cols, want.iter().map(|w| w.0.clone()).collect::<Vec<_>>());
+    assert_eq!(
+        kernel_cols,
+        want.iter().map(|w| w.0.clone()).collect::<Vec<_>>()
+    );
     assert_eq!(back.entries[2].value.to::<Probe>(), Some(probe));
 }

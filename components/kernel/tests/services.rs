@@ -462,7 +462,7 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
     h.invoke(|c, ctx| c.record(ctx, 0, 400_000, 1_000_000));
     h.invoke(|c, ctx| c.record(ctx, 1, 2_000_000, 10_000_000));
     h.assert_no_event("CycleSlip");
-    assert_eq!(h.tlm_as::<[u64; 4]>("MaxTimeUs"), [400, 0, 0, 0]);
+    assert_eq!(h.tlm_as::<[u64; 4]>("MaxTimeUs"), [400, 2000, 0, 0]);
     h.invoke(|c, ctx| c.record(ctx, 0, 1_500_000, 1_000_000));
     h.invoke(|c, ctx| c.record(ctx, 0, 700_000, 1_000_000));
     let e = h.assert_event("CycleSlip");
@@ -479,7 +479,11 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
         [1500, 2000, 0, 0],
         "the max stays"
     );
-    assert_eq!(h.tlm_values("MaxTimeUs").len(), 3, "on change: 400, 2000, 1500");
+    assert_eq!(
+        h.tlm_values("MaxTimeUs").len(),
+        3,
+        "on change: 400, 2000, 1500"
+    );
     assert_eq!(h.tlm("Cycles"), Some(Value::U64(4)));
 }
 

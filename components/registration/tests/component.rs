@@ -60,6 +60,14 @@ fn estimates_the_misalignment_and_commands_the_correction() {
     cut(&mut h, 299, 10, 5.0, 5.0);
     h.assert_event("EstimationStarted");
     assert!((h.tlm_f64("AlphaEDeg") - 5.0).abs() < 1e-6);
+    // The plate normal, one channel: a unit vector tilted by alpha_e about y_c.
+    let n = h.tlm_as::<kernel::Vec3>("Normal");
+    assert!(
+        (n.x * n.x + n.y * n.y + n.z * n.z - 1.0).abs() < 1e-9,
+        "{n:?}"
+    );
+    assert!((n.x.abs() - 5f64.to_radians().sin()).abs() < 1e-6, "{n:?}");
+    assert!(n.y.abs() < 1e-9, "{n:?}");
     let c = last_correction(&h);
     assert!(c.valid && (c.alpha_e.to_degrees() - 5.0).abs() < 1e-6);
     // 5 deg is above alpha_upper (3 deg): full speed, positive about y_c (reduces alpha_e).

@@ -36,7 +36,10 @@ const MAX_ENTRY_BYTES: usize = TlmEntry::MAX_ENCODED;
 /// Bytes available for the entries of one packet: [`MAX_PACKET`] less the longest header
 /// (version, kind, sequence number, time), the body's tag and length, and the CRC.
 const ENTRY_BUDGET: usize = MAX_PACKET - 16 - 2 - 4;
-const _: () = assert!(MAX_ENTRY_BYTES <= ENTRY_BUDGET, "the largest entry fits a packet");
+const _: () = assert!(
+    MAX_ENTRY_BYTES <= ENTRY_BUDGET,
+    "the largest entry fits a packet"
+);
 
 /// Output ports of the telemetry service.
 #[derive(Clone, Debug, PartialEq)]
