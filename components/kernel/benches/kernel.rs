@@ -17,7 +17,10 @@ use kernel::svc::param_db::ParamDb;
 use kernel::svc::rate_group::{NoOut, RateGroups};
 use kernel::svc::tlm_chan::{TlmChan, TlmChanOut};
 use kernel::time::{Time, TimeBase};
-use kernel::{Component, ComponentKind, NoChannels, NoCommands, NoEvents, NoParams, Severity};
+use kernel::{
+    Component, ComponentKind, NoChannels, NoCommands, NoEvents, NoParams, Pose, Quat, Severity,
+    Vec3,
+};
 use std::time::Duration;
 
 // ------------------------------------------------------------- a minimal deployment
@@ -328,6 +331,29 @@ kernel::telemetry! {
     }
 }
 
+kernel::telemetry! {
+    /// Structured channels, as an arm's.
+    pub enum ArmTlm {
+        /// Joint positions.
+        Q = 0x00: [f64; 7],
+        /// Tip pose.
+        Tip = 0x01: Pose,
+        /// Joint positions, on change.
+        QChanged = 0x02: [f64; 7] [on_change],
+    }
+}
+
+pub struct Arm;
+
+impl Component for Arm {
+    const KIND: ComponentKind = ComponentKind::Passive;
+    type Out = NoOut;
+    type Cmd = NoCommands;
+    type Event = NoEvents;
+    type Tlm = ArmTlm;
+    type Param = NoParams;
+}
+
 pub struct Eight;
 
 impl Component for Eight {
@@ -349,6 +375,22 @@ fn telemetry(c: &mut Criterion) {
             ctx.tlm(EightTlm::C0(black_box(1.5)));
         });
     });
+    g.bench_function(
+        "[f64; 7] + Pose + unchanged on-change [f64; 7] writes",
+        |b| {
+            let mut slot: Slot<Arm, 3, 0> = Slot::new(Arm, 0x1000);
+            let mut bus = Bus::new();
+            let mut x = 0.0f64;
+            b.iter(|| {
+                x += 1.0;
+                let (_, mut ctx) = slot.split(&mut bus);
+                ctx.tlm(ArmTlm::Q(black_box([x; 7])));
+                let p = Pose::new(Vec3::new(x, 0.5, 0.25), Quat::IDENTITY);
+                ctx.tlm(ArmTlm::Tip(black_box(p)));
+                ctx.tlm(ArmTlm::QChanged(black_box([1.0; 7])));
+            });
+        },
+    );
     g.bench_function("8 channel writes + packing into a packet", |b| {
         let mut slot: Slot<Eight, 8, 0> = Slot::new(Eight, 0x1000);
         let mut bus = Bus::new();
