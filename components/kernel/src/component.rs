@@ -180,7 +180,10 @@ impl<'a, C: Component> Ctx<'a, C> {
         self.bus.events.push(rec);
     }
 
-    /// Writes a telemetry channel.
+    /// Writes a telemetry channel (a scalar write stores one scalar; a structured one its
+    /// scalars in place; `on_change` compares bit for bit first). Always inlined: at a
+    /// call site the channel is known, so the write folds to that channel's stores.
+    #[inline(always)]
     pub fn tlm(&mut self, ch: C::Tlm) {
         let i = ch.index();
         let (Some(def), Some(slot)) = (C::Tlm::DEFS.get(i), self.tlm.get_mut(i)) else {

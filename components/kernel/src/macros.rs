@@ -247,7 +247,7 @@ macro_rules! telemetry {
                 }
             }
 
-            #[inline]
+            #[inline(always)]
             fn store(&self, dst: &mut $crate::tlm::TlmValue, only_if_changed: bool) -> bool {
                 match self {
                     $(Self::$variant(v) => $crate::tlm::TlmData::store(v, dst, only_if_changed),)+

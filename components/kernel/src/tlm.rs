@@ -214,11 +214,13 @@ impl TlmValue {
     }
 
     /// Removes every scalar.
+    #[inline]
     pub fn clear(&mut self) {
         self.len = 0;
     }
 
     /// Appends a scalar; false (and nothing appended) when already full.
+    #[inline]
     pub fn push(&mut self, v: Value) -> bool {
         let i = self.len();
         match (self.tys.get_mut(i), self.bits.get_mut(i)) {
@@ -233,6 +235,7 @@ impl TlmValue {
     }
 
     /// The `i`-th scalar.
+    #[inline]
     pub fn get(&self, i: usize) -> Option<Value> {
         if i >= self.len() {
             return None;
@@ -268,6 +271,7 @@ impl TlmValue {
     }
 
     /// True when scalar `i` is `v`, bit for bit.
+    #[inline]
     fn bits_eq_at(&self, i: usize, v: &Value) -> bool {
         i < self.len() && self.tys.get(i) == Some(&v.ty()) && self.bits.get(i) == Some(&v.to_bits())
     }
@@ -393,10 +397,11 @@ pub trait TlmData: Copy {
 }
 
 macro_rules! scalar_data {
-    ($($t:ty),* $(,)?) => {$(
+    ($($t:ty => $bits:expr),* $(,)?) => {$(
         impl TlmData for $t {
             const TYPE: TlmType = TlmType::Scalar(<$t as Scalar>::TYPE);
 
+            #[inline]
             fn for_each_scalar(&self, f: &mut impl FnMut(Value)) {
                 f(Value::from(*self));
             }
@@ -405,22 +410,37 @@ macro_rules! scalar_data {
                 <$t as Scalar>::from_value(&next()?)
             }
 
-            #[inline]
+            /// A scalar's write: its type and bits straight into the first place (the
+            /// same bits as [`Value::to_bits`]), no [`Value`] in between.
+            #[inline(always)]
             fn store(&self, dst: &mut TlmValue, only_if_changed: bool) -> bool {
-                let v = Value::from(*self);
-                if only_if_changed && dst.len == 1 && dst.bits_eq_at(0, &v) {
+                let bits = ($bits)(*self);
+                let ty = <$t as Scalar>::TYPE;
+                if only_if_changed && dst.len == 1 && dst.tys[0] == ty && dst.bits[0] == bits {
                     return false;
                 }
                 dst.len = 1;
-                dst.tys[0] = v.ty();
-                dst.bits[0] = v.to_bits();
+                dst.tys[0] = ty;
+                dst.bits[0] = bits;
                 true
             }
         }
     )*};
 }
 
-scalar_data!(bool, u8, u16, u32, u64, i8, i16, i32, i64, f32, f64);
+scalar_data!(
+    bool => |x: bool| u64::from(x),
+    u8 => |x: u8| u64::from(x),
+    u16 => |x: u16| u64::from(x),
+    u32 => |x: u32| u64::from(x),
+    u64 => |x: u64| x,
+    i8 => |x: i8| i64::from(x) as u64,
+    i16 => |x: i16| i64::from(x) as u64,
+    i32 => |x: i32| i64::from(x) as u64,
+    i64 => |x: i64| x as u64,
+    f32 => |x: f32| u64::from(x.to_bits()),
+    f64 => |x: f64| x.to_bits(),
+);
 
 impl<S: Scalar + Default, const N: usize> TlmData for [S; N] {
     const TYPE: TlmType = TlmType::Array {
@@ -428,6 +448,7 @@ impl<S: Scalar + Default, const N: usize> TlmData for [S; N] {
         len: N,
     };
 
+    #[inline]
     fn for_each_scalar(&self, f: &mut impl FnMut(Value)) {
         for x in self {
             f((*x).into());
@@ -494,6 +515,7 @@ macro_rules! tlm_struct {
                 }),+],
             };
 
+            #[inline]
             fn for_each_scalar(&self, f: &mut impl FnMut($crate::Value)) {
                 $( <$fty as $crate::tlm::TlmData>::for_each_scalar(&self.$field, f); )+
             }
@@ -650,6 +672,29 @@ mod tests {
             "another shape"
         );
         assert_eq!(s.len(), 3);
+    }
+
+    #[test]
+    fn a_scalar_store_keeps_the_bits_of_its_value() {
+        fn check<T: TlmData + Scalar>(x: T) {
+            let mut direct = TlmValue::new();
+            assert!(x.store(&mut direct, false));
+            let via_value = TlmValue::scalar(x.into());
+            assert!(direct.bits_eq(&via_value), "{direct:?} vs {via_value:?}");
+            let back: Option<Value> = direct.to::<T>().map(Into::into);
+            assert!(back.is_some_and(|v| v.bits_eq(&x.into())), "{back:?}");
+        }
+        check(true);
+        check(200u8);
+        check(65535u16);
+        check(u32::MAX);
+        check(u64::MAX);
+        check(-1i8);
+        check(i16::MIN);
+        check(-7i32);
+        check(i64::MIN);
+        check(-0.0f32);
+        check(f64::NAN);
     }
 
     #[test]

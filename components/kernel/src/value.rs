@@ -78,6 +78,7 @@ impl ValueType {
 
 impl Value {
     /// The type of this value.
+    #[inline]
     pub const fn ty(&self) -> ValueType {
         match self {
             Self::Bool(_) => ValueType::Bool,
@@ -142,6 +143,7 @@ impl Value {
 
     /// The value's bits in a `u64`: integers zero- or sign-extended, floats by their IEEE
     /// bits, booleans 0 or 1. [`Value::from_bits`] inverts it.
+    #[inline]
     pub const fn to_bits(&self) -> u64 {
         match *self {
             Self::Bool(b) => b as u64,
@@ -160,6 +162,7 @@ impl Value {
 
     /// The value of type `ty` whose [`to_bits`](Value::to_bits) are `bits` (higher bits
     /// than the type has are ignored).
+    #[inline]
     pub const fn from_bits(ty: ValueType, bits: u64) -> Value {
         match ty {
             ValueType::Bool => Self::Bool(bits & 1 != 0),
@@ -216,6 +219,7 @@ pub trait Scalar: Copy + Into<Value> {
 macro_rules! scalar {
     ($($t:ty => $v:ident),* $(,)?) => {$(
         impl From<$t> for Value {
+            #[inline]
             fn from(x: $t) -> Self {
                 Value::$v(x)
             }
