@@ -180,17 +180,18 @@ impl<'a, C: Component> Ctx<'a, C> {
         self.bus.events.push(rec);
     }
 
-    /// Writes a telemetry channel.
+    /// Writes a telemetry channel (a scalar write stores one scalar; a structured one its
+    /// scalars in place; `on_change` compares bit for bit first). Always inlined: at a
+    /// call site the channel is known, so the write folds to that channel's stores.
+    #[inline(always)]
     pub fn tlm(&mut self, ch: C::Tlm) {
         let i = ch.index();
         let (Some(def), Some(slot)) = (C::Tlm::DEFS.get(i), self.tlm.get_mut(i)) else {
             return;
         };
-        let v = ch.value();
-        if def.on_change && slot.valid && slot.value.bits_eq(&v) {
+        if !ch.store(&mut slot.value, def.on_change && slot.valid) {
             return;
         }
-        slot.value = v;
         slot.time = self.bus.now;
         slot.valid = true;
         slot.updated = true;
@@ -199,7 +200,7 @@ impl<'a, C: Component> Ctx<'a, C> {
     /// Writes telemetry slot `index` directly (for proxies re-emitting another thread's
     /// telemetry).
     #[cfg(feature = "std")]
-    pub(crate) fn tlm_slot(&mut self, index: usize, value: crate::Value, time: Time) {
+    pub(crate) fn tlm_slot(&mut self, index: usize, value: crate::tlm::TlmValue, time: Time) {
         if let Some(slot) = self.tlm.get_mut(index) {
             slot.value = value;
             slot.time = time;

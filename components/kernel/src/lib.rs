@@ -30,6 +30,7 @@ pub mod ports;
 pub mod queue;
 pub mod svc;
 pub mod time;
+pub mod tlm;
 pub mod topology;
 pub mod value;
 
@@ -43,6 +44,7 @@ pub use kernel_macros::{params, topology};
 pub use ports::Ports;
 pub use queue::Queue;
 pub use time::{Clock, SimClock, Time, TimeBase};
+pub use tlm::{Pose, Quat, TlmData, TlmType, TlmValue, Vec3};
 pub use value::{Scalar, Value, ValueType};
 
 #[doc(hidden)]
