@@ -132,8 +132,14 @@ fn the_telemetry_csv_has_the_flattened_columns_and_the_slots_values() {
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    // The flight channels' columns, then the test bed's truth (never a flight channel).
     let want: Vec<String> = std::iter::once("t_s".to_string())
         .chain(column_names())
+        .chain(
+            testbed::hardware::TRUTH_CHANNELS
+                .iter()
+                .map(|c| format!("testbed.{}", c.name)),
+        )
         .collect();
     assert_eq!(header, want);
     let rows: Vec<Vec<f64>> = lines

@@ -93,15 +93,19 @@ fn a_step_in_the_target_at_tick_k_is_the_hardware_command_of_tick_k() {
     // The controller's target steps (a jog starts) at the next tick, k.
     command(&mut topo, "ctrl.JOG 0.01 0 0");
     tick(&mut topo, &mut clock);
-    let at_k = *topo.hw.comp.command();
-    assert_ne!(at_k.q, hold.q, "the step is not in the command of tick k");
-    // It is the arm driver's command of this very tick.
-    assert_eq!(at_k.q, *topo.arm.comp.q_cmd());
-    // The hardware has not applied it yet (it ran first in tick k) ...
+    // The arm driver's command of this very tick has the step (it is on the feedback
+    // connection to the hardware, delivered at the start of the next cycle) ...
+    let at_k = *topo.arm.comp.q_cmd();
+    assert_ne!(at_k, hold.q, "the step is not in the command of tick k");
+    // ... which the hardware has not applied yet (it ran first in tick k) ...
     assert_eq!(topo.hw.comp.hardware().applied.last(), Some(&hold));
-    // ... and applies it at its next cycle, k + 1.
+    // ... and applies at its next cycle, k + 1: one cycle from reading to actuation.
     tick(&mut topo, &mut clock);
-    assert_eq!(topo.hw.comp.hardware().applied.last(), Some(&at_k));
+    assert_eq!(
+        topo.hw.comp.hardware().applied.last().map(|c| c.q),
+        Some(at_k)
+    );
+    assert_eq!(topo.hw.comp.command().q, at_k);
     assert_eq!(topo.bus.total_dropped(), 0);
 }
 
