@@ -274,7 +274,7 @@ fn a_joint_limit_clamps_the_target_with_an_event() {
         .map(|(i, d)| (d, i))
         .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a });
     assert!(dist < 0.95, "no joint within 0.95 rad of a limit ({dist})");
-    r.uplink(&format!("arm.SET_LIMITS {} 1.0", dist + 0.03))
+    r.uplink(&format!("arm.MARGIN_RAD_PRM_SET {}", dist + 0.03))
         .unwrap();
     r.run_until(9.0);
     assert!(event_count(&r, "arm.JOINT_LIMIT") >= 1);

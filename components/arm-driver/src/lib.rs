@@ -43,11 +43,6 @@ use model::{HOME, WamModel};
 /// The driver's cycle (s): it runs in the 1 kHz rate group.
 pub const CYCLE_S: f64 = 1e-3;
 
-/// Allowed soft-limit margins (rad), for `SET_LIMITS` and the `MARGIN_RAD` parameter.
-pub const MARGIN_RANGE: (f64, f64) = (0.0, 1.0);
-/// Allowed joint speed limits (rad/s), for `SET_LIMITS` and the `MAX_SPEED_RAD_S` parameter.
-pub const MAX_SPEED_RANGE: (f64, f64) = (0.01, 4.0);
-
 kernel::commands! {
     /// Commands of the arm driver.
     pub enum ArmDriverCmd {
@@ -60,10 +55,7 @@ kernel::commands! {
         /// Moves every joint at `speed_rad_s` (at most the speed limit) to the home pose
         /// (clamped into the soft limits). Answers OK when there, EXECUTION_ERROR if a fault,
         /// a DISABLE or the time-out ends it first. Needs the drive enabled and not faulted.
-        Home = 0x02 { speed_rad_s: f64 },
-        /// Sets the soft-limit margin (0 ..= 0.5 rad) and the joint speed limit
-        /// (0.01 ..= 4 rad/s).
-        SetLimits = 0x03 { margin_rad: f64, max_speed_rad_s: f64 },
+        Home = 0x02 { speed_rad_s: f64 [0.0, 4.0, "rad/s"] },
     }
 }
 
@@ -85,7 +77,7 @@ kernel::events! {
         HomeDone = 0x05 {} ActivityHi "home pose reached",
         /// Homing ended early (reason: 1 disabled, 2 fault, 3 time-out).
         HomeAborted = 0x06 { reason: u8 } WarningLo "homing aborted (reason {})",
-        /// The soft-limit margin and the joint speed limit changed.
+        /// The soft-limit margin or the joint speed limit changed (by their parameters).
         LimitsSet = 0x07 { margin_rad: f64, max_speed_rad_s: f64 } ActivityHi "limits set: margin {} rad, speed {} rad/s",
     }
 }
@@ -245,11 +237,11 @@ impl ArmDriver {
     pub fn new(model: WamModel) -> Self {
         Self {
             model,
-            margin: 0.05,
-            max_speed: 1.0,
-            stale_limit: 5,
-            home_tol: 0.01,
-            home_settle_s: 5.0,
+            margin: ArmDriverParams::DEFAULTS.margin_rad,
+            max_speed: ArmDriverParams::DEFAULTS.max_speed_rad_s,
+            stale_limit: ArmDriverParams::DEFAULTS.stale_cycles,
+            home_tol: ArmDriverParams::DEFAULTS.home_tolerance_rad,
+            home_settle_s: ArmDriverParams::DEFAULTS.home_settle_s,
             auto_enable: false,
             fb: JointFeedback {
                 q: [0.0; N_JOINTS],
@@ -623,21 +615,6 @@ impl ArmDriver {
         ctx.event(ArmDriverEvent::HomeStarted { speed_rad_s: speed });
         CmdReply::Pending
     }
-
-    fn cmd_set_limits(&mut self, ctx: &mut Ctx<'_, Self>, margin: f64, speed: f64) -> CmdStatus {
-        let ok_m = margin >= MARGIN_RANGE.0 && margin <= MARGIN_RANGE.1;
-        let ok_s = speed >= MAX_SPEED_RANGE.0 && speed <= MAX_SPEED_RANGE.1;
-        if !(ok_m && ok_s) {
-            return CmdStatus::ValidationError;
-        }
-        self.margin = margin;
-        self.max_speed = speed;
-        ctx.event(ArmDriverEvent::LimitsSet {
-            margin_rad: margin,
-            max_speed_rad_s: speed,
-        });
-        CmdStatus::Ok
-    }
 }
 
 impl Component for ArmDriver {
@@ -664,20 +641,23 @@ impl Component for ArmDriver {
             ArmDriverCmd::Enable {} => CmdReply::Done(self.cmd_enable(ctx)),
             ArmDriverCmd::Disable {} => CmdReply::Done(self.cmd_disable(ctx)),
             ArmDriverCmd::Home { speed_rad_s } => self.cmd_home(ctx, speed_rad_s, token),
-            ArmDriverCmd::SetLimits {
-                margin_rad,
-                max_speed_rad_s,
-            } => CmdReply::Done(self.cmd_set_limits(ctx, margin_rad, max_speed_rad_s)),
         }
     }
 
-    fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: ArmDriverParam) -> Result<(), CmdStatus> {
+    fn set_param(&mut self, ctx: &mut Ctx<'_, Self>, p: ArmDriverParam) -> Result<(), CmdStatus> {
+        let limits = (self.margin, self.max_speed);
         match p {
             ArmDriverParam::MarginRad(x) => self.margin = x,
             ArmDriverParam::MaxSpeedRadS(x) => self.max_speed = x,
             ArmDriverParam::StaleCycles(n) => self.stale_limit = n,
             ArmDriverParam::HomeToleranceRad(x) => self.home_tol = x,
             ArmDriverParam::HomeSettleS(x) => self.home_settle_s = x,
+        }
+        if (self.margin, self.max_speed) != limits {
+            ctx.event(ArmDriverEvent::LimitsSet {
+                margin_rad: self.margin,
+                max_speed_rad_s: self.max_speed,
+            });
         }
         Ok(())
     }

@@ -8,8 +8,7 @@
 
 use arm_driver::model::{HOME, WamModel};
 use arm_driver::{
-    ArmDriver, ArmDriverCmd, ArmDriverOut, CYCLE_S, FaultReason, MARGIN_RANGE, MAX_SPEED_RANGE,
-    Mode, N_STATE_PORTS,
+    ArmDriver, ArmDriverCmd, ArmDriverOut, CYCLE_S, FaultReason, Mode, N_STATE_PORTS,
 };
 use kernel::harness::{Harness, Record};
 use kernel::{CmdStatus, Value};
@@ -674,32 +673,27 @@ fn home_checks_its_speed_and_the_drive_state() {
 }
 
 #[test]
-fn set_limits_validates_and_applies() {
+fn the_limit_parameters_validate_and_apply() {
     let mut r = Rig::enabled();
-    for (m, s) in [
-        (f64::NAN, 1.0),
-        (0.1, f64::NAN),
-        (-0.01, 1.0),
-        (MARGIN_RANGE.1 + 0.01, 1.0),
-        (0.1, MAX_SPEED_RANGE.0 / 2.0),
-        (0.1, MAX_SPEED_RANGE.1 + 0.1),
+    for (name, v) in [
+        ("MarginRad", f64::NAN),
+        ("MaxSpeedRadS", f64::NAN),
+        ("MarginRad", -0.01),
+        ("MarginRad", 1.01),
+        ("MaxSpeedRadS", 0.005),
+        ("MaxSpeedRadS", 4.1),
     ] {
         assert_eq!(
-            r.h.command(ArmDriverCmd::SetLimits {
-                margin_rad: m,
-                max_speed_rad_s: s
-            }),
-            Some(CmdStatus::ValidationError),
-            "{m} {s}"
+            r.h.set_param(name, Value::F64(v)),
+            CmdStatus::ValidationError,
+            "{name} {v}"
         );
     }
     assert_eq!(r.h.comp.limits(), (0.05, 1.0), "unchanged");
+    assert_eq!(r.h.set_param("MarginRad", Value::F64(0.2)), CmdStatus::Ok);
     assert_eq!(
-        r.h.command(ArmDriverCmd::SetLimits {
-            margin_rad: 0.2,
-            max_speed_rad_s: 0.25
-        }),
-        Some(CmdStatus::Ok)
+        r.h.set_param("MaxSpeedRadS", Value::F64(0.25)),
+        CmdStatus::Ok
     );
     r.h.assert_event("LimitsSet");
     let m = WamModel::nominal();
@@ -742,8 +736,8 @@ fn parameters_are_range_checked_and_applied() {
 fn the_command_ranges_match_the_parameter_ranges() {
     use kernel::ParamSet;
     let d = arm_driver::ArmDriverParam::DEFS;
-    assert_eq!((d[0].min.as_f64(), d[0].max.as_f64()), MARGIN_RANGE);
-    assert_eq!((d[1].min.as_f64(), d[1].max.as_f64()), MAX_SPEED_RANGE);
+    assert_eq!((d[0].min.as_f64(), d[0].max.as_f64()), (0.0, 1.0));
+    assert_eq!((d[1].min.as_f64(), d[1].max.as_f64()), (0.01, 4.0));
 }
 
 #[test]

@@ -841,22 +841,16 @@ impl Component for HybridController {
                 ctx.event(ControllerEvent::CorrectionSet { enabled });
                 Done
             }
-            ControllerCmd::SetFixture { half_width_m } => {
-                if half_width_m.is_finite() && (0.0..=0.1).contains(&half_width_m) {
-                    self.half_width = half_width_m;
-                    ctx.event(ControllerEvent::FixtureSet { half_width_m });
-                    Done
-                } else {
-                    ValidationError
-                }
-            }
         };
         CmdReply::Done(status)
     }
 
-    fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: ControllerParam) -> Result<(), CmdStatus> {
+    fn set_param(&mut self, ctx: &mut Ctx<'_, Self>, p: ControllerParam) -> Result<(), CmdStatus> {
         self.p.apply(p);
         if let ControllerParam::FixtureHalfWidth(w) = p {
+            if w.to_bits() != self.half_width.to_bits() {
+                ctx.event(ControllerEvent::FixtureSet { half_width_m: w });
+            }
             self.half_width = w;
         }
         Ok(())

@@ -90,24 +90,31 @@ kernel::commands! {
     /// Commands of the hybrid controller.
     pub enum ControllerCmd {
         /// Approach the surface, then cut along x_c at speed_m_s (0: follow the operator's
-        /// motion) for length_m (0: unlimited). From IDLE or HOLD.
-        StartCut = 0x00 { speed_m_s: f64, length_m: f64 },
+        /// motion; at most MAX_CUT_SPEED) for length_m (0: unlimited). From IDLE or HOLD.
+        StartCut = 0x00 { speed_m_s: f64 [0.0, 0.2, "m/s"], length_m: f64 [0.0, 10.0, "m"] },
         /// Stop: go to HOLD (from FAULT: back to IDLE once the arm state is valid).
         Stop = 0x01 {},
-        /// Set a constant desired normal force (N).
-        SetForce = 0x02 { force_n: f64 },
+        /// Set a constant desired normal force (above 0, below FORCE_LIMIT).
+        SetForce = 0x02 { force_n: f64 [0.0, 150.0, "N"] },
         /// Set a sinusoidal desired normal force mean_n + amplitude_n sin(2 pi t / period_s),
-        /// t from the command's time.
-        SetForceProfile = 0x03 { mean_n: f64, amplitude_n: f64, period_s: f64 },
+        /// t from the command's time (never below 0, peak below FORCE_LIMIT).
+        SetForceProfile = 0x03 {
+            mean_n: f64 [0.0, 150.0, "N"],
+            amplitude_n: f64 [0.0, 150.0, "N"],
+            period_s: f64 [0.1, 1000.0, "s"],
+        },
         /// Move the commanded tip by (dx_m, dy_m, dz_m) in the cutter frame at the jog speed,
         /// from IDLE or HOLD; answers when the move is done.
-        Jog = 0x04 { dx_m: f64, dy_m: f64, dz_m: f64 },
-        /// Move along +z_c by distance_m, then hold.
-        Retract = 0x05 { distance_m: f64 },
+        /// Each component at most JOG_MAX.
+        Jog = 0x04 {
+            dx_m: f64 [-0.1, 0.1, "m"],
+            dy_m: f64 [-0.1, 0.1, "m"],
+            dz_m: f64 [-0.1, 0.1, "m"],
+        },
+        /// Move along +z_c by distance_m (above 0), then hold.
+        Retract = 0x05 { distance_m: f64 [0.0, 0.1, "m"] },
         /// Apply (or ignore) the registration's correction rate.
         SetCorrection = 0x06 { enabled: bool },
-        /// Set the half-width of the virtual fixture's band around the cut line (m).
-        SetFixture = 0x07 { half_width_m: f64 },
     }
 }
 

@@ -298,11 +298,10 @@ fn the_fixture_lets_the_operator_move_inside_the_band_and_pulls_back_outside() {
     // The band shrinks to 0.5 mm: the spring pulls the tip back, against no operator motion.
     r.motion.vy = 0.0;
     assert_eq!(
-        r.h.command(ControllerCmd::SetFixture {
-            half_width_m: 0.0005
-        }),
-        Some(CmdStatus::Ok)
+        r.h.set_param("FixtureHalfWidth", Value::F64(0.0005)),
+        CmdStatus::Ok
     );
+    r.h.assert_event("FixtureSet");
     r.tick();
     assert!(
         r.h.tlm_as::<Twist>("Twist").v.y < -0.005,
@@ -620,10 +619,6 @@ fn commands_are_validated() {
         C::Retract { distance_m: nan },
         C::Retract { distance_m: 0.0 },
         C::Retract { distance_m: 0.5 },
-        C::SetFixture { half_width_m: nan },
-        C::SetFixture {
-            half_width_m: -0.001,
-        },
     ] {
         assert_eq!(r.h.command(c.clone()), v, "{c:?}");
     }
