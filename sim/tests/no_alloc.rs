@@ -6,33 +6,9 @@
 
 use sim::driver::ReferenceDriver;
 use sim::{Scenario, Sim};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: testkit::Counting = testkit::Counting;
 
 fn sweep() -> Scenario {
     let text = include_str!("../scenarios/sweep_10.toml");
@@ -48,15 +24,16 @@ fn stepping_with_the_driver_allocates_nothing_and_the_sensor_keeps_its_rate() {
         let mut sim = Sim::new(&sc).unwrap();
         let mut drv = ReferenceDriver::new(&sc, &sim);
         let seq0 = sim.ft_raw().seq;
-        let before = ALLOCS.load(Ordering::SeqCst);
-        let mut alpha = sim.truth().alpha_deg;
-        for _ in 0..6000 {
-            let cmd = drv.update(sim.time_s(), sim.joint_state(), sim.ft_raw(), alpha);
-            sim.step(&cmd).unwrap();
-            alpha = sim.truth().alpha_deg;
-        }
-        let after = ALLOCS.load(Ordering::SeqCst);
-        assert_eq!(after, before, "allocations during 6000 steps at {rate} Hz");
+        testkit::assert_counting_works();
+        let ((), allocations) = testkit::count_allocations(|| {
+            let mut alpha = sim.truth().alpha_deg;
+            for _ in 0..6000 {
+                let cmd = drv.update(sim.time_s(), sim.joint_state(), sim.ft_raw(), alpha);
+                sim.step(&cmd).unwrap();
+                alpha = sim.truth().alpha_deg;
+            }
+        });
+        assert_eq!(allocations, 0, "allocations during 6000 steps at {rate} Hz");
         assert!(sim.truth().in_contact);
         let per_tick = (rate / 1000.0) as u64;
         assert_eq!(

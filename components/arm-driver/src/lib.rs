@@ -34,7 +34,7 @@ use kernel::{CmdStatus, Component, ComponentKind, Pose, Quat, Vec3};
 use wam::{ArmState, JointCmd, JointFeedback, JointTarget, Joints, N_JOINTS, all_finite};
 
 pub mod model {
-    //! The nominal kinematic model, imported in this one place (it moves from `sim` to `wam`).
+    //! The nominal kinematic model (from `wam`, shared with the controller), imported in this one place.
     pub use wam::kinematics::{HOME, JointLimit, WamModel};
 }
 
@@ -509,18 +509,14 @@ impl ArmDriver {
     }
 
     fn state(&self) -> ArmState {
-        let fr = self.model.fk_frames(&self.q_good);
-        ArmState {
-            q: self.q_good,
-            qd: self.qd_good,
-            tip_r: fr.tip.r,
-            tip_p: fr.tip.p,
-            sensor_r: fr.sensor.r,
-            jacobian: WamModel::jacobian_from(&fr),
-            q_cmd: self.q_cmd,
-            valid: self.fb_ok && !self.faulted,
-            enabled: self.mode == Mode::Enabled && !self.faulted,
-        }
+        ArmState::from_frames(
+            self.q_good,
+            self.qd_good,
+            self.q_cmd,
+            &self.model.fk_frames(&self.q_good),
+            self.fb_ok && !self.faulted,
+            self.mode == Mode::Enabled && !self.faulted,
+        )
     }
 
     fn telemetry(&self, ctx: &mut Ctx<'_, Self>, s: &ArmState) {

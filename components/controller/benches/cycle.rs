@@ -15,18 +15,7 @@ use wam::{ArmState, Correction, MotionSetpoint, Wrench};
 fn cycle(c: &mut Criterion) {
     let model = WamModel::nominal();
     let q = [0.0, 0.6, 0.0, 1.9, 0.0, 0.65, 0.0];
-    let fr = model.fk_frames(&q);
-    let arm = ArmState {
-        q,
-        qd: [0.0; 7],
-        tip_r: fr.tip.r,
-        tip_p: fr.tip.p,
-        sensor_r: fr.sensor.r,
-        jacobian: WamModel::jacobian_from(&fr),
-        q_cmd: q,
-        valid: true,
-        enabled: true,
-    };
+    let arm = ArmState::at_rest(&model, &q);
     let wrench = Wrench {
         f: Vector3::new(2.0, 0.1, 5.0), // at the desired force
         m: Vector3::zeros(),

@@ -85,17 +85,7 @@ impl Adapter {
         let js = sim.joint_state();
         let ft = sim.ft_raw();
         let fr = self.model.fk_frames(&js.q);
-        let arm = ArmState {
-            q: js.q,
-            qd: js.qd,
-            tip_r: fr.tip.r,
-            tip_p: fr.tip.p,
-            sensor_r: fr.sensor.r,
-            jacobian: WamModel::jacobian_from(&fr),
-            q_cmd: sim.command().q,
-            valid: true,
-            enabled: true,
-        };
+        let arm = ArmState::from_frames(js.q, js.qd, sim.command().q, &fr, true, true);
         if js.t_s < TARE_S {
             self.view.tare_sample(js, ft);
             return (arm, Wrench::default());

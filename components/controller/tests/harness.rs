@@ -15,19 +15,7 @@ use wam::{ArmState, Correction, JointTarget, Joints, MotionSetpoint, Wrench};
 const Q0: Joints = [0.0, 0.6, 0.0, 1.9, 0.0, 0.65, 0.0];
 
 fn arm_at(q: &Joints) -> ArmState {
-    let m = WamModel::nominal();
-    let fr = m.fk_frames(q);
-    ArmState {
-        q: *q,
-        qd: [0.0; 7],
-        tip_r: fr.tip.r,
-        tip_p: fr.tip.p,
-        sensor_r: fr.sensor.r,
-        jacobian: WamModel::jacobian_from(&fr),
-        q_cmd: *q,
-        valid: true,
-        enabled: true,
-    }
+    ArmState::at_rest(&WamModel::nominal(), q)
 }
 
 fn wrench(fx: f64, fz: f64) -> Wrench {

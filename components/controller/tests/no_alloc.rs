@@ -3,7 +3,6 @@
 //! around the controller's input ports and its schedule only.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use controller::model::WamModel;
 use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
 use kernel::bus::Bus;
 use kernel::component::{Slot, run_command};
@@ -11,47 +10,16 @@ use kernel::{CommandSet, Component, Time, TimeBase};
 use nalgebra::Vector3;
 use sim::driver::FlightView;
 use sim::{JointCommand, Scenario, Sim};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use wam::{ArmState, MotionSetpoint, Wrench};
 
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: testkit::Counting = testkit::Counting;
 
 #[test]
 fn ten_seconds_of_cutting_allocate_nothing() {
     // The counter sees an allocation when there is one.
-    COUNTING.store(true, Ordering::SeqCst);
-    let v = std::hint::black_box(vec![1u8; 10]);
-    COUNTING.store(false, Ordering::SeqCst);
-    drop(v);
-    assert_eq!(ALLOCS.swap(0, Ordering::SeqCst), 1);
+    testkit::assert_counting_works();
+    let mut allocations = 0;
     let sc = Scenario::load(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sim/scenarios/sweep_10.toml"),
     )
@@ -77,17 +45,7 @@ fn ten_seconds_of_cutting_allocate_nothing() {
         let js = *sim.joint_state();
         let ft = *sim.ft_raw();
         let fr = model.fk_frames(&js.q);
-        let arm = ArmState {
-            q: js.q,
-            qd: js.qd,
-            tip_r: fr.tip.r,
-            tip_p: fr.tip.p,
-            sensor_r: fr.sensor.r,
-            jacobian: WamModel::jacobian_from(&fr),
-            q_cmd: cmd.q,
-            valid: true,
-            enabled: true,
-        };
+        let arm = ArmState::from_frames(js.q, js.qd, cmd.q, &fr, true, true);
         let wrench = if k <= 300 {
             view.tare_sample(&js, &ft);
             Wrench::default()
@@ -106,8 +64,7 @@ fn ten_seconds_of_cutting_allocate_nothing() {
             active: true,
         };
         bus.now = Time::from_micros(TimeBase::Sim, k * 1000);
-        COUNTING.store(true, Ordering::SeqCst);
-        {
+        let ((), n) = testkit::count_allocations(|| {
             let (c, mut ctx) = slot.split(&mut bus);
             c.on_arm_state(&mut ctx, 0, &arm);
             c.on_wrench(&mut ctx, 0, &wrench);
@@ -116,8 +73,8 @@ fn ten_seconds_of_cutting_allocate_nothing() {
                 run_command(c, &mut ctx, 0x4000 + start.local(), 1, &args[..n_args]);
             }
             c.schedule(&mut ctx);
-        }
-        COUNTING.store(false, Ordering::SeqCst);
+        });
+        allocations += n;
         // The topology's routing: the target goes to the (sim's) joint command; events and
         // responses are drained by the services.
         while let Some(ControllerOut::Target(_, t)) = slot.out.pop() {
@@ -130,9 +87,5 @@ fn ten_seconds_of_cutting_allocate_nothing() {
         }
     }
     assert!(cutting_ticks >= 10_000, "cut for {cutting_ticks} ms");
-    assert_eq!(
-        ALLOCS.load(Ordering::SeqCst),
-        0,
-        "allocations on the run path"
-    );
+    assert_eq!(allocations, 0, "allocations on the run path");
 }

@@ -6,37 +6,10 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use registration::{Estimator, Method, Params, Update};
 
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-}
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if ARMED.with(|a| a.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(p, l) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: testkit::Counting = testkit::Counting;
 
 #[test]
 fn push_never_allocates() {
@@ -51,20 +24,17 @@ fn push_never_allocates() {
             })
             .unwrap(),
         );
-        let before = ALLOCS.load(Ordering::Relaxed);
-        let mut estimates = 0;
-        ARMED.with(|a| a.set(true));
-        for s in &samples {
-            if let Update::Estimate(_) = est.push(*s) {
-                estimates += 1;
+        testkit::assert_counting_works();
+        let (estimates, allocations) = testkit::count_allocations(|| {
+            let mut estimates = 0;
+            for s in &samples {
+                if let Update::Estimate(_) = est.push(*s) {
+                    estimates += 1;
+                }
             }
-        }
-        ARMED.with(|a| a.set(false));
-        assert_eq!(
-            ALLOCS.load(Ordering::Relaxed),
-            before,
-            "{method:?} allocated"
-        );
+            estimates
+        });
+        assert_eq!(allocations, 0, "{method:?} allocated");
         assert!(estimates > 1000);
     }
 }

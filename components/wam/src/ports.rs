@@ -66,6 +66,37 @@ pub struct ArmState {
     pub enabled: bool,
 }
 
+impl ArmState {
+    /// The state at measured joints `q` (velocities `qd`, last command `q_cmd`), its poses
+    /// and Jacobian from one forward-kinematics evaluation `fr` of the nominal model at `q`.
+    pub fn from_frames(
+        q: Joints,
+        qd: Joints,
+        q_cmd: Joints,
+        fr: &crate::kinematics::FkFrames,
+        valid: bool,
+        enabled: bool,
+    ) -> Self {
+        Self {
+            q,
+            qd,
+            tip_r: fr.tip.r,
+            tip_p: fr.tip.p,
+            sensor_r: fr.sensor.r,
+            jacobian: crate::kinematics::WamModel::jacobian_from(fr),
+            q_cmd,
+            valid,
+            enabled,
+        }
+    }
+
+    /// A valid, enabled state of `model` at rest at `q`, commanded to `q` (tests and
+    /// benches set the arm up with it).
+    pub fn at_rest(model: &crate::kinematics::WamModel, q: &Joints) -> Self {
+        Self::from_frames(*q, [0.0; N_JOINTS], *q, &model.fk_frames(q), true, true)
+    }
+}
+
 impl Default for ArmState {
     fn default() -> Self {
         Self {
