@@ -1,7 +1,7 @@
 //! The arm driver: the Barrett WAM at joint level, as a passive flight component.
 //!
 //! Its hardware side is a port pair: [`JointFeedback`] in (`on_feedback`, from the WAM's
-//! driver or the simulator) and [`JointCmd`] out ([`ArmDriverOut::Command`]). Its flight side
+//! driver or the simulator) and [`JointCmd`] out ([`ArmDriverOut::Command`](variant@ArmDriverOut::Command)). Its flight side
 //! takes the controller's [`JointTarget`] (`on_target`) and sends the [`ArmState`] (the
 //! measured joints, the cutter and sensor poses by forward kinematics of the nominal model,
 //! the tip Jacobian) on ports 0, 1 and 2 every cycle.

@@ -1,6 +1,6 @@
 //! Port declarations: what a component's input and output ports are (name, kind, type,
 //! array size, queue depth, how many sources an input needs), declared once per component
-//! with [`ports!`](crate::ports) and read by the topology (to check the wiring at build
+//! with [`ports!`](macro@crate::ports) and read by the topology (to check the wiring at build
 //! time), the dictionary (to list ports and connections) and the generated READMEs.
 //!
 //! Also the descriptors of a deployment's wiring ([`ConnectionDef`]) and schedule
@@ -110,7 +110,7 @@ pub struct OutputDef {
     pub doc: &'static str,
 }
 
-/// A component's ports, declared with [`ports!`](crate::ports).
+/// A component's ports, declared with [`ports!`](macro@crate::ports).
 pub trait Ports {
     /// The rate-group entry points: `schedule` (with the async queues drained first) and
     /// any further phases a rate group may call as `instance.method`.
