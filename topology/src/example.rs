@@ -320,7 +320,7 @@ impl Example {
             tlm_chan: TlmChan::new(),
             prm_db,
             rg: RateGroups::new(),
-            health: Health::new(1, 3),
+            health: Health::new(3),
             framer: Framer::new(),
             deframer: Deframer::new(),
             ground: Ground::default(),

@@ -175,15 +175,14 @@ pub struct FlightConfig<H: ArmHardware> {
     /// The on-board sequencer's start-up sequence (text, one command a line), run by
     /// `seq.RUN`.
     pub startup_sequence: String,
-    /// The health service's watched ping ports (`0..n`) and the cycles without an answer
-    /// that raise `PING_LATE`.
-    pub health: (usize, u32),
+    /// The health service's cycles without an answer to a ping that raise `PING_LATE`
+    /// (it watches the components its ping ports are wired to).
+    pub health_warn_cycles: u32,
 }
 
 impl<H: ArmHardware> FlightConfig<H> {
     /// A configuration with the defaults: the tip at the sensor, an empty start-up
-    /// sequence, the health service watching one ping port (the teleop player) and warning
-    /// after 3 cycles.
+    /// sequence, the health service warning after 3 cycles without an answer.
     pub fn new(hardware: H, model: WamModel, scaling: Jr3Scaling, tool: ToolMass) -> Self {
         Self {
             hardware,
@@ -192,7 +191,7 @@ impl<H: ArmHardware> FlightConfig<H> {
             tool,
             tip_m: 0.0,
             startup_sequence: String::new(),
-            health: (1, 3),
+            health_warn_cycles: 3,
         }
     }
 }
@@ -227,7 +226,7 @@ impl<H: ArmHardware> Flight<H> {
             tlm_chan: TlmChan::new(),
             prm_db: ParamDb::new(),
             rg: RateGroups::new(),
-            health: Health::new(config.health.0, config.health.1),
+            health: Health::new(config.health_warn_cycles),
             framer: Framer::new(),
             deframer: Deframer::new(),
             downlink: Downlink::default(),

@@ -116,7 +116,11 @@ where
     pub ping_in: ThreadPort<u32, WorkOf<C>>,
     tx: SyncSender<Work<C>>,
     rx: Receiver<Report<C::Out>>,
+    /// The component and its ends of the channels until its thread starts.
+    #[allow(clippy::type_complexity)]
+    pending: Option<(C, Receiver<Work<C>>, SyncSender<Report<C::Out>>)>,
     thread: Option<std::thread::JoinHandle<()>>,
+    spawn_error: Option<std::io::ErrorKind>,
     lockstep: bool,
     barrier: u64,
     refused: u32,
@@ -128,15 +132,13 @@ where
     C::Cmd: Send,
     C::Param: Send,
 {
-    /// Starts `comp` on its own thread (named `name`) as the instance with base id `base`
-    /// (the same base id the topology gives the proxy).
-    pub fn spawn(comp: C, name: &str, base: u32) -> std::io::Result<Self> {
+    /// The proxy of `comp`, whose thread the topology starts when it wires the instance
+    /// (named after it, with its base id: nothing to repeat here). The channels are
+    /// allocated now, at start-up.
+    pub fn new(comp: C) -> Self {
         let (tx, work_rx) = sync_channel::<Work<C>>(INBOX);
         let (report_tx, rx) = sync_channel::<Report<C::Out>>(OUTBOX);
-        let thread = std::thread::Builder::new()
-            .name(name.to_string())
-            .spawn(move || worker(comp, base, work_rx, report_tx))?;
-        Ok(Self {
+        Self {
             input: ThreadPort {
                 tx: tx.clone(),
                 wrap: |p, m| Work::Msg(p, m),
@@ -149,11 +151,39 @@ where
             },
             tx,
             rx,
-            thread: Some(thread),
+            pending: Some((comp, work_rx, report_tx)),
+            thread: None,
+            spawn_error: None,
             lockstep: false,
             barrier: 0,
             refused: 0,
-        })
+        }
+    }
+
+    /// Starts the component's thread, named `name`, as the instance with base id `base`
+    /// (what the topology does when it wires the instance; for a proxy used without a
+    /// topology). A second call does nothing.
+    pub fn start(&mut self, name: &str, base: u32) -> std::io::Result<()> {
+        let Some((comp, work_rx, report_tx)) = self.pending.take() else {
+            return Ok(());
+        };
+        let thread = std::thread::Builder::new()
+            .name(name.to_string())
+            .spawn(move || worker(comp, base, work_rx, report_tx))?;
+        self.thread = Some(thread);
+        Ok(())
+    }
+
+    /// Whether the component's thread is running (false before wiring, or if the OS
+    /// refused the thread: then [`Active::spawn_error`] says why, every command is answered
+    /// EXECUTION_ERROR and nothing waits for the thread).
+    pub fn is_running(&self) -> bool {
+        self.thread.is_some()
+    }
+
+    /// Why the component's thread could not start, if it could not.
+    pub fn spawn_error(&self) -> Option<std::io::ErrorKind> {
+        self.spawn_error
     }
 
     /// In lockstep mode, each dispatch waits until the thread has handled everything sent
@@ -370,6 +400,17 @@ where
     type Tlm = C::Tlm;
     type Param = C::Param;
 
+    /// Starts the thread, named after the instance, with its base id; the component is
+    /// wired first.
+    fn wired(&mut self, wiring: &crate::ports::Wiring) {
+        if let Some((comp, _, _)) = &mut self.pending {
+            comp.wired(wiring);
+        }
+        if let Err(e) = self.start(wiring.instance, wiring.base) {
+            self.spawn_error = Some(e.kind());
+        }
+    }
+
     /// Forwards the rate-group tick to the thread.
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
         let now = ctx.now();
@@ -378,7 +419,7 @@ where
 
     /// Re-emits what the thread reported (in lockstep: after it caught up).
     fn dispatch(&mut self, ctx: &mut Ctx<'_, Self>) {
-        if self.lockstep {
+        if self.lockstep && self.thread.is_some() {
             self.barrier += 1;
             let k = self.barrier;
             // A blocking send: in lockstep the topology waits for the thread by design.
@@ -401,6 +442,9 @@ where
     }
 
     fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: C::Cmd, token: CmdToken) -> CmdReply {
+        if self.thread.is_none() {
+            return CmdReply::Done(CmdStatus::ExecutionError);
+        }
         let mut args = heapless::Vec::new();
         let _ = args.resize_default(crate::packet::MAX_CMD_ARGS);
         let Ok(n) = cmd.encode_args(&mut args) else {

@@ -82,6 +82,12 @@ pub trait Component: Sized {
     /// The parameters (a [`params!`](crate::params) enum, or [`NoParams`](crate::NoParams)).
     type Param: ParamSet;
 
+    /// Called once when the topology is built, with the instance's place in it (name, base
+    /// id, the deployment's connections), so that a component need not be told again what
+    /// the topology already says (the health service's watched ports, an active
+    /// component's thread).
+    fn wired(&mut self, _wiring: &crate::ports::Wiring) {}
+
     /// The rate-group input: called once per activation of the component's rate group.
     fn schedule(&mut self, _ctx: &mut Ctx<'_, Self>) {}
 

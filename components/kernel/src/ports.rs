@@ -163,3 +163,25 @@ pub struct RateGroupDef {
     /// Its members, in the order they run.
     pub members: &'static [MemberDef],
 }
+
+/// An instance's place in its deployment, handed to [`Component::wired`](crate::Component::wired)
+/// once when the topology is built: what a component would otherwise be told twice.
+#[derive(Clone, Copy, Debug)]
+pub struct Wiring {
+    /// The instance's name.
+    pub instance: &'static str,
+    /// Its base id.
+    pub base: u32,
+    /// Every connection of the deployment.
+    pub connections: &'static [ConnectionDef],
+}
+
+impl Wiring {
+    /// The port numbers of this instance's output `port` that are connected.
+    pub fn connected_outputs<'a>(&'a self, port: &'a str) -> impl Iterator<Item = usize> + 'a {
+        self.connections
+            .iter()
+            .filter(move |c| c.from.instance == self.instance && c.from.port == port)
+            .map(|c| c.from.index)
+    }
+}

@@ -235,9 +235,8 @@ fn deployment_with(lockstep: bool, slow: bool) -> WithActive {
         main: std::thread::current().id(),
         slow,
     };
-    let active = Active::spawn(w, "worker", 0x2000)
-        .unwrap()
-        .lockstep(lockstep);
+    // The topology starts its thread (named `worker`, base 0x2000) when it wires it.
+    let active = Active::new(w).lockstep(lockstep);
     let mut t = WithActive::new(WithActiveParts {
         source: Source::default(),
         worker: active,
@@ -247,7 +246,7 @@ fn deployment_with(lockstep: bool, slow: bool) -> WithActive {
         tlm_chan: TlmChan::new(),
         prm_db: ParamDb::new(),
         rg: RateGroups::new(),
-        health: Health::new(1, 3),
+        health: Health::new(3),
     });
     t.start();
     t
@@ -366,5 +365,9 @@ fn an_active_members_outputs_are_delivered_before_the_next_member_runs() {
         clock.step(1000);
     }
     assert_eq!(after_worker, 200);
+    assert!(
+        t.worker.comp.is_running(),
+        "the topology started its thread when it wired it"
+    );
     assert!(t.collector.comp.got.len() >= 190, "the products came back");
 }

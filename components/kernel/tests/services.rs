@@ -491,7 +491,7 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
 
 #[test]
 fn health_warns_of_a_late_ping_and_reports_recovery() {
-    let mut h = Harness::new(Health::new(2, 3));
+    let mut h = Harness::new(Health::new(3).watching(2));
     h.schedule();
     let pings = h.take_sent();
     assert_eq!(pings, [HealthOut::Ping(0, 1), HealthOut::Ping(1, 2)]);
@@ -519,7 +519,7 @@ fn health_warns_of_a_late_ping_and_reports_recovery() {
 
 #[test]
 fn health_reports_drop_counters_when_they_grow() {
-    let mut h = Harness::new(Health::new(0, 3));
+    let mut h = Harness::new(Health::new(3));
     h.schedule();
     h.assert_no_event("Drops");
     h.bus.drops.async_queue = 2;
@@ -546,7 +546,7 @@ fn health_reports_drop_counters_when_they_grow() {
 
 #[test]
 fn health_disabled_sends_no_pings() {
-    let mut h = Harness::new(Health::new(1, 1));
+    let mut h = Harness::new(Health::new(1).watching(1));
     assert_eq!(
         h.command(HealthCmd::Enable { enabled: false }),
         Some(CmdStatus::Ok)

@@ -748,7 +748,14 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
             pub fn new(parts: #parts #ty_g) -> Self {
                 #[allow(clippy::let_unit_value)]
                 let () = Self::__CHECKS;
-                let #parts { #(#insts),* } = parts;
+                let #parts { #(mut #insts),* } = parts;
+                #(
+                    #kernel::Component::wired(&mut #insts, &#kernel::ports::Wiring {
+                        instance: #inst_strs,
+                        base: #bases,
+                        connections: Self::CONNECTIONS,
+                    });
+                )*
                 Self {
                     #(#insts: #kernel::component::Slot::new(#insts, #bases),)*
                     #(#fb_inits)*

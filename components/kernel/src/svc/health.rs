@@ -64,7 +64,7 @@ crate::ports! {
 /// The health service.
 #[derive(Debug)]
 pub struct Health {
-    watched: usize,
+    watched: [bool; MAX_WATCHED],
     warn_cycles: u32,
     enabled: bool,
     outstanding: [Option<(u32, u32)>; MAX_WATCHED],
@@ -75,11 +75,13 @@ pub struct Health {
 }
 
 impl Health {
-    /// Watches the components on ping ports `0..watched`; one that has not answered after
-    /// `warn_cycles` of the health service's cycles raises `PingLate`.
-    pub fn new(watched: usize, warn_cycles: u32) -> Self {
+    /// A health service that warns (`PingLate`) when a watched component has not answered
+    /// after `warn_cycles` of its cycles. It watches the components its `Ping` ports are
+    /// connected to in the topology (see [`Component::wired`]); alone (in a harness), the
+    /// ports given to [`Health::watching`].
+    pub fn new(warn_cycles: u32) -> Self {
         Self {
-            watched: watched.min(MAX_WATCHED),
+            watched: [false; MAX_WATCHED],
             warn_cycles: warn_cycles.max(1),
             enabled: true,
             outstanding: [None; MAX_WATCHED],
@@ -88,6 +90,14 @@ impl Health {
             next_key: 1,
             last_drops: DropCounters::default(),
         }
+    }
+
+    /// Watches ping ports `0..n` (for use without a topology, which sets them itself).
+    pub fn watching(mut self, n: usize) -> Self {
+        for (i, w) in self.watched.iter_mut().enumerate() {
+            *w = i < n;
+        }
+        self
     }
 
     /// The input port on which components answer: `key` is the ping's.
@@ -115,6 +125,16 @@ impl Component for Health {
     type Tlm = HealthTlm;
     type Param = NoParams;
 
+    /// Watches exactly the ping ports the topology connected.
+    fn wired(&mut self, wiring: &crate::ports::Wiring) {
+        self.watched = [false; MAX_WATCHED];
+        for port in wiring.connected_outputs("Ping") {
+            if let Some(w) = self.watched.get_mut(port) {
+                *w = true;
+            }
+        }
+    }
+
     fn command(&mut self, _ctx: &mut Ctx<'_, Self>, cmd: HealthCmd, _t: CmdToken) -> CmdReply {
         match cmd {
             HealthCmd::Enable { enabled } => {
@@ -129,7 +149,8 @@ impl Component for Health {
 
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
         if self.enabled {
-            for port in 0..self.watched {
+            for port in (0..MAX_WATCHED).filter(|&p| self.watched.get(p).copied().unwrap_or(false))
+            {
                 match self.outstanding[port] {
                     None => {
                         let key = self.next_key;

@@ -350,7 +350,7 @@ pub fn deployment(seq: Sequencer, params: Option<&std::path::Path>) -> Box<TestD
         tlm_chan: TlmChan::new(),
         prm_db,
         rg: RateGroups::new(),
-        health: Health::new(1, 3),
+        health: Health::new(3),
         framer: Framer::new(),
         deframer: Deframer::new(),
         ground: Ground::default(),
