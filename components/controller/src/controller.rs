@@ -51,6 +51,95 @@ fn gains(p: &ControllerParams) -> ForceGains {
     }
 }
 
+/// The contact as the force loop feels it while cutting: every [`StiffnessProbe::EVERY`]
+/// cycles, the increments of the commanded depth (along `-z_c`) and of the measured normal
+/// force give the apparent stiffness (their covariance over the depth's variance over the
+/// last [`StiffnessProbe::N`] increments), and the force errors their rms (the ringing). A
+/// fixed ring: no allocation, bounded work. On the blanket the stiffness reads about its
+/// 12 kN/m and the force is held; pressed through onto the plate, the contact is stiffer
+/// and the loop, tuned for the blanket, rings.
+#[derive(Clone, Copy, Debug)]
+struct StiffnessProbe {
+    ring: [(f64, f64); StiffnessProbe::N],
+    errors: [f64; StiffnessProbe::N],
+    next: usize,
+    filled: usize,
+    cycle: u32,
+    last: Option<(f64, f64)>,
+}
+
+impl StiffnessProbe {
+    /// Cycles between samples (10 ms at 1 kHz).
+    const EVERY: u32 = 10;
+    /// Increments regressed (200 ms).
+    const N: usize = 20;
+    /// The least rms depth increment that makes an estimate (m): below it the contact is
+    /// too still to say.
+    const MIN_RMS_DZ: f64 = 1e-6;
+    /// Consecutive samples that must agree before a dig-in is declared (30 ms).
+    const CONFIRM: u32 = 3;
+
+    const fn new() -> Self {
+        Self {
+            ring: [(0.0, 0.0); Self::N],
+            errors: [0.0; Self::N],
+            next: 0,
+            filled: 0,
+            cycle: 0,
+            last: None,
+        }
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new();
+    }
+
+    /// Takes this cycle's commanded depth, normal force and desired force; returns the
+    /// stiffness estimate (N/m) and the rms force error (N) once the window is full and the
+    /// depth moved enough.
+    fn update(&mut self, depth_m: f64, force_n: f64, desired_n: f64) -> Option<(f64, f64)> {
+        self.cycle += 1;
+        if self.cycle < Self::EVERY {
+            return None;
+        }
+        self.cycle = 0;
+        if !(depth_m.is_finite() && force_n.is_finite() && desired_n.is_finite()) {
+            self.reset();
+            return None;
+        }
+        if let Some((d0, f0)) = self.last {
+            if let Some(slot) = self.ring.get_mut(self.next) {
+                *slot = (depth_m - d0, force_n - f0);
+            }
+            if let Some(e) = self.errors.get_mut(self.next) {
+                *e = force_n - desired_n;
+            }
+            self.next = (self.next + 1) % Self::N;
+            self.filled = (self.filled + 1).min(Self::N);
+        }
+        self.last = Some((depth_m, force_n));
+        if self.filled < Self::N {
+            return None;
+        }
+        // Covariance over variance of the increments: a steady drift of the depth (a tilted
+        // surface followed along x_c) is removed with the means.
+        let n = Self::N as f64;
+        let (sx, sy) = self
+            .ring
+            .iter()
+            .fold((0.0, 0.0), |(a, b), (dz, df)| (a + dz, b + df));
+        let (mx, my) = (sx / n, sy / n);
+        let (sxy, sxx) = self.ring.iter().fold((0.0, 0.0), |(a, b), (dz, df)| {
+            (a + (dz - mx) * (df - my), b + (dz - mx) * (dz - mx))
+        });
+        if sxx < n * Self::MIN_RMS_DZ * Self::MIN_RMS_DZ {
+            return None;
+        }
+        let rms = (self.errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+        Some((sxy / sxx, rms))
+    }
+}
+
 /// A jog in progress.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Jog {
@@ -104,6 +193,8 @@ pub struct HybridController {
     retract_dist: f64,
     jog: Option<Jog>,
     low_force_s: f64,
+    stiffness: StiffnessProbe,
+    stiff_samples: u32,
     friction_s: f64,
     stall_s: f64,
     arm_bad: bool,
@@ -174,6 +265,8 @@ impl HybridController {
             retract_dist: 0.0,
             jog: None,
             low_force_s: 0.0,
+            stiffness: StiffnessProbe::new(),
+            stiff_samples: 0,
             friction_s: 0.0,
             stall_s: 0.0,
             arm_bad: false,
@@ -371,6 +464,21 @@ impl HybridController {
             if dig.is_none() && self.stall_s >= p.stall_time - 1e-12 {
                 dig = Some(DigInSource::Stall);
             }
+            // Pressed through: the commanded depth (the controller's own, unquantized)
+            // against the measured force.
+            let depth = -self.p_cmd.dot(&self.r_mat().column(2));
+            if let Some((k, ring)) = self.stiffness.update(depth, fn_, fd) {
+                // Stiff and ringing: the force loop, tuned for the blanket, bounces on the
+                // plate.
+                let hit = k > p.dig_in_stiffness && ring > p.dig_in_ring;
+                self.stiff_samples = if hit { self.stiff_samples + 1 } else { 0 };
+                if dig.is_none() && self.stiff_samples >= StiffnessProbe::CONFIRM {
+                    dig = Some(DigInSource::Stiffness);
+                }
+            }
+        } else {
+            self.stiffness.reset();
+            self.stiff_samples = 0;
         }
         if let Some(source) = dig {
             ctx.event(ControllerEvent::DigIn {
@@ -380,6 +488,8 @@ impl HybridController {
             });
             self.friction_s = 0.0;
             self.stall_s = 0.0;
+            self.stiffness.reset();
+            self.stiff_samples = 0;
             self.start_retract(ctx, p.retract_distance, Cause::DigIn);
             return;
         }

@@ -84,6 +84,9 @@ pub enum DigInSource {
     Friction = 1,
     /// The tip stalled along `x_c` while motion was commanded and the normal force rose.
     Stall = 2,
+    /// The contact turned far stiffer than a blanket: the normal force against the
+    /// commanded depth says the cutter is on the plate.
+    Stiffness = 3,
 }
 
 kernel::commands! {
@@ -293,5 +296,13 @@ kernel::params! {
         MaxPoseError = 0x23: f64 = 0.005, range(0.0001, 0.1) in "m",
         /// Largest angle the commanded orientation may run ahead of FK of the commanded joints.
         MaxOrientationError = 0x24: f64 = 0.05, range(0.0001, 1.0) in "rad",
+        /// Apparent contact stiffness (normal force against the commanded depth, over the
+        /// last 200 ms) above which, with the force ringing (DIG_IN_RING), the cutter has
+        /// pressed through the blanket onto the plate: a dig-in. The blanket is about
+        /// 12 kN/m, the plate hundreds of kN/m (felt through the arm's compliance).
+        DigInStiffness = 0x25: f64 = 20000.0, range(1000.0, 10000000.0) in "N/m",
+        /// Rms force error over the last 200 ms above which, with the contact stiff
+        /// (DIG_IN_STIFFNESS), the force loop is bouncing on the plate.
+        DigInRing = 0x26: f64 = 1.2, range(0.05, 50.0) in "N",
     }
 }

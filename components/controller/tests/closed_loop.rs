@@ -496,13 +496,10 @@ fn gain_survey() {
     }
 }
 
-// Ignored since the sim's dig-in report left the flight side: the sim models a dig-in as
-// penetration past the blanket onto a stiff wall, with friction still `mu F_n + F_c` and
-// the tip moving as commanded, so neither measurement check (friction model, stall) sees
-// it. It needs a detector the measurements can drive (the local stiffness, from the force
-// against the commanded depth) or a sim whose dig-in drags the cutter. Open work.
+// The sim models a dig-in as penetration past the blanket onto a stiff plate, with
+// friction still `mu F_n + F_c` and the tip moving as commanded: neither the friction nor
+// the stall check sees it, the apparent stiffness (force against commanded depth) does.
 #[test]
-#[ignore = "no measurement check sees the sim's press-through yet (see the comment)"]
 fn pressing_through_a_thin_blanket_is_a_dig_in_and_the_cutter_retracts() {
     // A 0.8 mm blanket carries at most ~10 N before the plate; asking for 12 N goes through.
     let sc = scenario_with(0.0, "[force]\nprofile = \"constant\"\nmean_n = 5.0", 0.0008);
@@ -510,7 +507,7 @@ fn pressing_through_a_thin_blanket_is_a_dig_in_and_the_cutter_retracts() {
     println!("thin blanket, 12 N: {r:?}");
     assert!(
         r.bad_events.contains(&"DigIn"),
-        "the force/motion check: {r:?}"
+        "the stiffness check: {r:?}"
     );
     assert_eq!(r.final_mode, Mode::Hold, "retracted, then held: {r:?}");
 }
