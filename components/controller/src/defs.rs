@@ -249,7 +249,7 @@ kernel::params! {
         RetractDistance = 0x0C: f64 = 0.01, range(0.0001, 0.1) in "m",
         /// Stiffness of the virtual fixture's spring outside the band.
         FixtureStiffness = 0x0D: f64 = 5.0, range(0.0, 100.0) in "1/s",
-        /// Half-width of the fixture band at start-up.
+        /// Half-width of the virtual fixture's band around the cut line.
         FixtureHalfWidth = 0x0E: f64 = 0.002, range(0.0, 0.1) in "m",
         /// Speed limit along x_c and y_c.
         MaxCutSpeed = 0x0F: f64 = 0.05, range(0.0, 0.2) in "m/s",
