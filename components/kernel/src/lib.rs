@@ -5,34 +5,32 @@
 //! connections, rate groups and the kernel's services. See `ARCHITECTURE.md` at the
 //! repository root for the concepts and how to add a component.
 //!
-//! The core (components, ports, commands, events, telemetry, parameters, time, packets)
-//! is `no_std` and allocation-free; the `std` feature adds the wall clock, files,
-//! the dictionary's JSON and the [`harness`] for component unit tests.
+//! Three layers, as F Prime separates them: [`fw`], the core (components, ports, the
+//! topology's checks, commands, events, telemetry, parameters, time, packets; `no_std`
+//! and allocation-free); [`svc`], the services built on it (dispatcher, event log,
+//! telemetry, parameters, rate groups, health, sequencer, framing); and, with the `std`
+//! feature, the tools around them: active components on threads, the wall-clock driver,
+//! the dictionary's JSON, the README generator and the [`harness`] for component unit
+//! tests. The core's modules are also re-exported at the crate's root
+//! (`kernel::component`, `kernel::packet`, ...).
 #![cfg_attr(not(feature = "std"), no_std)]
 
 // The generated code names the kernel `::kernel`, here too.
 extern crate self as kernel;
 
+pub mod fw;
+pub mod svc;
+
 #[cfg(feature = "std")]
 pub mod active;
-pub mod bus;
-pub mod component;
-pub mod defs;
 #[cfg(feature = "std")]
 pub mod dictionary;
 #[cfg(feature = "std")]
 pub mod docs;
 #[cfg(feature = "std")]
 pub mod harness;
-mod macros;
-pub mod packet;
-pub mod ports;
-pub mod queue;
-pub mod svc;
-pub mod time;
-pub mod tlm;
-pub mod topology;
-pub mod value;
+
+pub use fw::{bus, component, defs, packet, ports, queue, time, tlm, topology, value};
 
 pub use bus::{Bus, TlmSlot};
 pub use component::{CmdReply, Component, ComponentKind, Ctx, Outbox, PortNum};

@@ -1,0 +1,16 @@
+//! The framework core, as F Prime's `Fw`: components and their context, ports and the
+//! topology's checks and descriptors, commands, events, telemetry and parameters (the
+//! declaration macros and their descriptors), packets, time, values, bounded queues and
+//! the bus. `no_std` and allocation-free; the services (`svc`) are built on it.
+
+pub mod bus;
+pub mod component;
+pub mod defs;
+mod macros;
+pub mod packet;
+pub mod ports;
+pub mod queue;
+pub mod time;
+pub mod tlm;
+pub mod topology;
+pub mod value;
