@@ -253,6 +253,12 @@ pub trait EventSet {
     fn index(&self) -> usize;
     /// The event's arguments as values, in order.
     fn args(&self) -> EventArgs;
+    /// The event at `index` in `DEFS` rebuilt from its arguments (the inverse of
+    /// [`index`](Self::index) and [`args`](Self::args)): None if an argument is missing,
+    /// has another type, or is extra.
+    fn decode(index: usize, args: &[Value]) -> Option<Self>
+    where
+        Self: Sized;
 }
 
 /// A component's telemetry channels (implemented by [`telemetry!`](crate::telemetry)).
@@ -302,6 +308,10 @@ pub trait ParamSet: Sized {
     const DEFS: &'static [ParamDef];
     /// The parameter at `index` in `DEFS` with value `v`, if `v` has its type.
     fn from_value(index: usize, v: &Value) -> Option<Self>;
+    /// The index of this parameter in `DEFS` (the inverse of [`from_value`](Self::from_value)).
+    fn index(&self) -> usize;
+    /// The value it carries.
+    fn value(&self) -> Value;
 }
 
 /// The most arguments an event carries.
@@ -357,6 +367,9 @@ impl EventSet for NoEvents {
     fn args(&self) -> EventArgs {
         match *self {}
     }
+    fn decode(_: usize, _: &[Value]) -> Option<Self> {
+        None
+    }
 }
 
 impl ChannelSet for NoChannels {
@@ -378,6 +391,12 @@ impl ParamSet for NoParams {
     const DEFS: &'static [ParamDef] = &[];
     fn from_value(_: usize, _: &Value) -> Option<Self> {
         None
+    }
+    fn index(&self) -> usize {
+        match *self {}
+    }
+    fn value(&self) -> Value {
+        match *self {}
     }
 }
 

@@ -1,8 +1,12 @@
 //! The unit-test harness: builds one component alone, every output port recorded and
-//! every input invocable. A test invokes inputs (by handler and port number), sends
-//! commands and checks their responses, sets the time, drains queues, and reads the
-//! ordered history of everything the component sent — with port numbers — and the events
-//! and telemetry it emitted, by name and value.
+//! every input invocable. Tests speak the component's own types: inputs are invoked
+//! through their handlers (`h.port(Comp::on_state, 0, &state)`, checked by the compiler)
+//! or pushed onto their async queues (`h.push(|c| &mut c.seg_in, 0, v)`), parameters are
+//! set with the parameter enum (`h.set_param(CompParam::Gain(2.0))`, through the `PRM_SET`
+//! command's decoding), telemetry is read by the channel's variant (`h.tlm(CompTlm::Out)`,
+//! typed), and events are asserted with the event enum's patterns
+//! ([`assert_event!`](crate::assert_event), [`assert_no_event!`](crate::assert_no_event)).
+//! Where a name is needed (panic messages), it is the dictionary's name.
 //!
 //! ```
 //! use kernel::harness::Harness;
@@ -14,11 +18,12 @@
 #![allow(clippy::panic, clippy::expect_used, clippy::unwrap_used)]
 
 use crate::bus::{Bus, CmdResponse, EventRecord, ParamUpdate, TlmSlot};
-use crate::component::{CmdReply, Component, Ctx, Outbox, run_command};
+use crate::component::{AsyncPort, CmdReply, Component, Ctx, Outbox, PortNum, run_command};
 use crate::defs::{
-    ChannelSet, CmdStatus, CommandSet, EventSet, PRM_SET_BASE, ParamSet, THROTTLE_CLEAR,
-    encode_scalar,
+    ARG_INVALID_EVENT, ChannelSet, CmdStatus, CommandSet, EventSet, PRM_SET_BASE, ParamSet,
+    THROTTLE_CLEAR, encode_scalar,
 };
+use crate::dictionary::screaming;
 use crate::time::{Time, TimeBase};
 use crate::tlm::{TlmData, TlmValue};
 use crate::value::Value;
@@ -32,8 +37,8 @@ pub enum Record<O> {
     Event(EventRecord),
     /// A telemetry write that changed the channel's slot.
     Tlm {
-        /// Channel name.
-        name: &'static str,
+        /// The channel's index in the component's channel set.
+        channel: usize,
         /// Value written (flattened).
         value: TlmValue,
         /// Time tag.
@@ -105,8 +110,9 @@ impl<C: Component> Harness<C> {
         self.bus.now = self.bus.now.add_micros(us);
     }
 
-    /// Calls `f` with the component and its context — the way to invoke an input port:
-    /// `h.invoke(|c, ctx| c.on_state(ctx, 0, &state))`. Records what it emitted.
+    /// Calls `f` with the component and its context, and records what it emitted: for
+    /// entry points that are no port (a service's internal steps). Inputs go through
+    /// [`port`](Self::port) and [`push`](Self::push), phases through [`phase`](Self::phase).
     pub fn invoke<R>(&mut self, f: impl FnOnce(&mut C, &mut Ctx<'_, C>) -> R) -> R {
         let r = {
             let mut ctx = Ctx::new(
@@ -120,6 +126,35 @@ impl<C: Component> Harness<C> {
         };
         self.collect();
         r
+    }
+
+    /// Invokes the sync (or guarded) input `handler` on port number `port` with `v`:
+    /// `h.port(Comp::on_state, 0, &state)`. The handler is the component's method, so the
+    /// compiler checks the message's type.
+    pub fn port<T: ?Sized>(
+        &mut self,
+        handler: impl FnOnce(&mut C, &mut Ctx<'_, C>, PortNum, &T),
+        port: PortNum,
+        v: &T,
+    ) {
+        self.invoke(|c, ctx| handler(c, ctx, port, v));
+    }
+
+    /// Queues `v` on the async input `input` selects, as port number `port` (the
+    /// component handles it at the next [`dispatch`](Self::dispatch)):
+    /// `h.push(|c| &mut c.seg_in, 0, v)`. False (and counted by the queue) if it is full.
+    pub fn push<T, const N: usize>(
+        &mut self,
+        input: impl FnOnce(&mut C) -> &mut AsyncPort<T, N>,
+        port: PortNum,
+        v: T,
+    ) -> bool {
+        input(&mut self.comp).push((port, v))
+    }
+
+    /// Runs one of the component's scheduled phases (`h.phase(Comp::actuate)`).
+    pub fn phase(&mut self, phase: impl FnOnce(&mut C, &mut Ctx<'_, C>)) {
+        self.invoke(phase);
     }
 
     /// Invokes the rate-group input once.
@@ -153,14 +188,21 @@ impl<C: Component> Harness<C> {
         }
     }
 
-    /// Sets a parameter by name through its `PRM_SET` command; returns the status.
-    pub fn set_param(&mut self, name: &str, value: Value) -> CmdStatus {
-        let i = C::Param::DEFS
-            .iter()
-            .position(|d| d.name == name)
-            .unwrap_or_else(|| panic!("no parameter named {name}"));
+    /// Sets a parameter through its `PRM_SET` command, the ground's path (type and range
+    /// checked by the kernel): `h.set_param(CompParam::Gain(2.0))`; returns the status.
+    pub fn set_param(&mut self, p: C::Param) -> CmdStatus {
         let mut buf = [0u8; 16];
-        let n = encode_scalar(&value, &mut buf).expect("a scalar fits 16 bytes");
+        let n = encode_scalar(&p.value(), &mut buf).expect("a scalar fits 16 bytes");
+        self.command_raw(PRM_SET_BASE + p.index() as u32, &buf[..n])
+            .expect("PRM_SET never pends")
+    }
+
+    /// Sends a parameter's `PRM_SET` command with a value of any type (a test of the
+    /// kernel's type check); the parameter is named by its enum's variant.
+    pub fn set_param_value<T: Default>(&mut self, p: fn(T) -> C::Param, v: Value) -> CmdStatus {
+        let i = p(T::default()).index();
+        let mut buf = [0u8; 16];
+        let n = encode_scalar(&v, &mut buf).expect("a scalar fits 16 bytes");
         self.command_raw(PRM_SET_BASE + i as u32, &buf[..n])
             .expect("PRM_SET never pends")
     }
@@ -186,11 +228,11 @@ impl<C: Component> Harness<C> {
         while let Some(e) = self.bus.events.pop() {
             self.history.push(Record::Event(e));
         }
-        for (slot, def) in self.tlm.iter_mut().zip(C::Tlm::DEFS) {
+        for (i, slot) in self.tlm.iter_mut().enumerate() {
             if slot.updated {
                 slot.updated = false;
                 self.history.push(Record::Tlm {
-                    name: def.name,
+                    channel: i,
                     value: slot.value,
                     time: slot.time,
                 });
@@ -239,7 +281,7 @@ impl<C: Component> Harness<C> {
         self.history.iter().filter_map(f).collect()
     }
 
-    /// The events, in order.
+    /// The events as recorded (id, time, arguments), in order.
     pub fn events(&self) -> Vec<&EventRecord> {
         self.pick(|r| match r {
             Record::Event(x) => Some(x),
@@ -247,113 +289,123 @@ impl<C: Component> Harness<C> {
         })
     }
 
-    /// The name of an event of this component.
-    pub fn event_name(&self, e: &EventRecord) -> &'static str {
+    /// The index in `C::Event::DEFS` of an event record of this instance.
+    fn event_index(&self, e: &EventRecord) -> Option<usize> {
         C::Event::DEFS
             .iter()
-            .chain(core::iter::once(&crate::defs::ARG_INVALID_DEF))
-            .find(|d| self.base + d.local == e.id)
-            .map_or("?", |d| d.name)
+            .position(|d| self.base + d.local == e.id)
     }
 
-    /// The names of the events, in order.
-    pub fn event_names(&self) -> Vec<&'static str> {
+    /// The component's events, decoded back into its event enum, in order (the kernel's
+    /// own events, such as [`arg_invalid`](Self::arg_invalid), are not in it). Read them
+    /// with [`assert_event!`](crate::assert_event) or `matches!`.
+    #[track_caller]
+    pub fn emitted(&self) -> Vec<C::Event> {
         self.events()
             .into_iter()
-            .map(|e| self.event_name(e))
+            .filter_map(|e| {
+                let i = self.event_index(e)?;
+                let ev = C::Event::decode(i, &e.args);
+                Some(ev.unwrap_or_else(|| panic!("event {e:?} does not decode")))
+            })
             .collect()
     }
 
-    /// The events named `name`, in order.
-    pub fn events_named(&self, name: &str) -> Vec<&EventRecord> {
+    /// The kernel's `COMMAND_ARG_INVALID` events of this instance (a command argument
+    /// outside its declared range), in order.
+    pub fn arg_invalid(&self) -> Vec<ArgInvalid> {
         self.events()
             .into_iter()
-            .filter(|e| self.event_name(e) == name)
+            .filter(|e| e.id == self.base + ARG_INVALID_EVENT)
+            .map(|e| match e.args.as_slice() {
+                [
+                    Value::U32(opcode),
+                    Value::U8(arg),
+                    Value::F64(value),
+                    Value::F64(min),
+                    Value::F64(max),
+                ] => ArgInvalid {
+                    opcode: *opcode,
+                    arg: *arg,
+                    value: *value,
+                    min: *min,
+                    max: *max,
+                },
+                other => panic!("COMMAND_ARG_INVALID with arguments {other:?}"),
+            })
             .collect()
     }
 
-    /// Panics (listing the whole history) unless an event named `name` was emitted.
-    #[track_caller]
-    pub fn assert_event(&self, name: &str) -> &EventRecord {
-        match self.events_named(name).last() {
-            Some(e) => e,
-            None => panic!("no event {name}; events were {:?}", self.event_names()),
-        }
-    }
-
-    /// Panics unless no event named `name` was emitted.
-    #[track_caller]
-    pub fn assert_no_event(&self, name: &str) {
-        assert!(
-            self.events_named(name).is_empty(),
-            "unexpected event {name}; events were {:?}",
-            self.event_names()
-        );
-    }
-
-    fn channel_index(name: &str) -> usize {
-        C::Tlm::DEFS
-            .iter()
-            .position(|d| d.name == name)
-            .unwrap_or_else(|| panic!("no channel named {name}"))
-    }
-
-    /// The values written to scalar channel `name`, in order (panics for a structured
-    /// channel: use [`tlm_values`](Self::tlm_values)).
-    #[track_caller]
-    pub fn tlm_history(&self, name: &str) -> Vec<Value> {
-        let i = Self::channel_index(name);
-        assert!(
-            C::Tlm::DEFS.get(i).is_some_and(|d| d.ty.is_scalar()),
-            "channel {name} is not a scalar"
-        );
-        self.tlm_values(name)
-            .iter()
-            .filter_map(TlmValue::as_scalar)
+    /// Every event of this instance, by its dictionary name with its arguments, for the
+    /// messages of failed assertions.
+    pub fn event_summary(&self) -> Vec<String> {
+        self.events()
+            .into_iter()
+            .map(|e| {
+                let name = C::Event::DEFS
+                    .iter()
+                    .chain(core::iter::once(&crate::defs::ARG_INVALID_DEF))
+                    .find(|d| self.base + d.local == e.id)
+                    .map_or_else(|| format!("{:#x}", e.id), |d| screaming(d.name));
+                let args: Vec<String> = e.args.iter().map(ToString::to_string).collect();
+                format!("{name}({})", args.join(", "))
+            })
             .collect()
     }
 
-    /// The values written to channel `name` (any shape, flattened), in order.
-    pub fn tlm_values(&self, name: &str) -> Vec<TlmValue> {
-        Self::channel_index(name);
+    /// The index of a channel given by its variant's constructor (e.g. `CompTlm::Out`).
+    fn channel<T: TlmData + Default>(ch: fn(T) -> C::Tlm) -> usize {
+        ch(T::default()).index()
+    }
+
+    /// The dictionary name of channel `i`.
+    fn channel_name(i: usize) -> String {
+        C::Tlm::DEFS.get(i).map_or_else(|| "?".into(), |d| screaming(d.name))
+    }
+
+    /// The latest value of a channel, given by its variant's constructor
+    /// (`h.tlm(CompTlm::Out)`), if it was ever written: scalars and structured channels
+    /// alike (`[f64; 7]`, `Pose`, ...).
+    pub fn tlm<T: TlmData + Default>(&self, ch: fn(T) -> C::Tlm) -> Option<T> {
+        let i = Self::channel::<T>(ch);
+        self.tlm
+            .get(i)
+            .filter(|s| s.valid)
+            .and_then(|s| s.value.to::<T>())
+    }
+
+    /// The latest value of a channel; panics, naming it, if it was never written.
+    #[track_caller]
+    pub fn tlm_last<T: TlmData + Default>(&self, ch: fn(T) -> C::Tlm) -> T {
+        self.tlm(ch).unwrap_or_else(|| {
+            panic!(
+                "channel {} never written",
+                Self::channel_name(Self::channel::<T>(ch))
+            )
+        })
+    }
+
+    /// The values written to a channel, in order (writes that changed its slot).
+    pub fn tlm_history<T: TlmData + Default>(&self, ch: fn(T) -> C::Tlm) -> Vec<T> {
+        let i = Self::channel::<T>(ch);
         self.history
             .iter()
             .filter_map(|r| match r {
-                Record::Tlm { name: n, value, .. } if *n == name => Some(*value),
+                Record::Tlm { channel, value, .. } if *channel == i => value.to::<T>(),
                 _ => None,
             })
             .collect()
     }
 
-    /// The latest value of scalar channel `name`, if it was ever written (None for a
-    /// structured channel: use [`tlm_as`](Self::tlm_as) or [`tlm_value`](Self::tlm_value)).
-    pub fn tlm(&self, name: &str) -> Option<Value> {
-        self.tlm_value(name).and_then(|v| v.as_scalar())
-    }
-
-    /// The latest value of channel `name` (any shape, flattened), if it was ever written.
-    pub fn tlm_value(&self, name: &str) -> Option<TlmValue> {
-        let i = Self::channel_index(name);
+    /// The latest value of the channel with dictionary name `name` (e.g. `CUTOFF_HZ`), if
+    /// it was ever written; panics if the component has no such channel.
+    #[track_caller]
+    pub fn tlm_named(&self, name: &str) -> Option<TlmValue> {
+        let i = C::Tlm::DEFS
+            .iter()
+            .position(|d| screaming(d.name) == name)
+            .unwrap_or_else(|| panic!("no channel named {name}"));
         self.tlm.get(i).filter(|s| s.valid).map(|s| s.value)
-    }
-
-    /// The latest value of channel `name` as `T` (e.g. `[f64; 7]`, `Pose`); panics if it
-    /// was never written or does not have `T`'s shape.
-    #[track_caller]
-    pub fn tlm_as<T: TlmData>(&self, name: &str) -> T {
-        let v = self
-            .tlm_value(name)
-            .unwrap_or_else(|| panic!("channel {name} never written"));
-        v.to::<T>()
-            .unwrap_or_else(|| panic!("channel {name} holds {v:?}, not a {}", T::TYPE))
-    }
-
-    /// The latest value of channel `name` as `f64` (panics if never written).
-    #[track_caller]
-    pub fn tlm_f64(&self, name: &str) -> f64 {
-        self.tlm(name)
-            .unwrap_or_else(|| panic!("channel {name} never written"))
-            .as_f64()
     }
 
     /// The command responses, in order.
@@ -380,4 +432,99 @@ impl<C: Component> Harness<C> {
             .map_or("?", |d| d.format);
         crate::dictionary::format_event(fmt, &e.args)
     }
+}
+
+/// A decoded `COMMAND_ARG_INVALID` event: the kernel refused a command whose argument was
+/// outside its declared range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArgInvalid {
+    /// The command's opcode (the instance's base plus its local opcode).
+    pub opcode: u32,
+    /// The argument's position.
+    pub arg: u8,
+    /// The value sent.
+    pub value: f64,
+    /// The smallest allowed value.
+    pub min: f64,
+    /// The largest allowed value.
+    pub max: f64,
+}
+
+/// Asserts that a harness recorded an event matching a pattern of the component's event
+/// enum, and returns the first match (`assert_event!(h, Ev::Started { .. })`), or, with
+/// `=> expr`, `expr` evaluated with the pattern's bindings
+/// (`let n = assert_event!(h, Ev::Started { n } => n);`). Panics listing every event of
+/// the instance (by dictionary name) when none matches.
+///
+/// ```
+/// kernel::events! {
+///     /// Events of a toy.
+///     pub enum ToyEvent {
+///         /// Started.
+///         Started = 0x00 { n: u32 } ActivityHi "started {}",
+///     }
+/// }
+/// # use kernel::*;
+/// pub struct Toy;
+/// kernel::ports! { impl Toy { sched [], inputs {}
+///     /// Outputs.
+///     #[derive(Clone, Copy, Debug, PartialEq)]
+///     outputs ToyOut {} } }
+/// impl Component for Toy {
+///     const KIND: ComponentKind = ComponentKind::Passive;
+///     type Out = ToyOut;
+///     type Cmd = NoCommands;
+///     type Event = ToyEvent;
+///     type Tlm = NoChannels;
+///     type Param = NoParams;
+/// }
+/// let mut h = kernel::harness::Harness::new(Toy);
+/// h.invoke(|_, ctx| ctx.event(ToyEvent::Started { n: 3 }));
+/// assert_eq!(kernel::assert_event!(h, ToyEvent::Started { n } => n), 3);
+/// kernel::assert_no_event!(h, ToyEvent::Started { n: 4 });
+/// ```
+#[macro_export]
+macro_rules! assert_event {
+    ($h:expr, $pat:pat $(if $guard:expr)? => $val:expr) => {{
+        let h = &$h;
+        let found = h.emitted().into_iter().find_map(|e| match e {
+            $pat $(if $guard)? => ::core::option::Option::Some($val),
+            _ => ::core::option::Option::None,
+        });
+        match found {
+            ::core::option::Option::Some(v) => v,
+            ::core::option::Option::None => ::core::panic!(
+                "no event matches `{}`; events were {:?}",
+                stringify!($pat),
+                h.event_summary()
+            ),
+        }
+    }};
+    ($h:expr, $pat:pat $(if $guard:expr)?) => {{
+        let h = &$h;
+        match h.emitted().into_iter().find(|e| matches!(e, $pat $(if $guard)?)) {
+            ::core::option::Option::Some(e) => e,
+            ::core::option::Option::None => ::core::panic!(
+                "no event matches `{}`; events were {:?}",
+                stringify!($pat),
+                h.event_summary()
+            ),
+        }
+    }};
+}
+
+/// Asserts that a harness recorded no event matching a pattern of the component's event
+/// enum (`assert_no_event!(h, Ev::Fault { .. })`); panics listing every event otherwise.
+#[macro_export]
+macro_rules! assert_no_event {
+    ($h:expr, $pat:pat $(if $guard:expr)?) => {{
+        let h = &$h;
+        if h.emitted().iter().any(|e| matches!(e, $pat $(if $guard)?)) {
+            ::core::panic!(
+                "unexpected event matching `{}`; events were {:?}",
+                stringify!($pat),
+                h.event_summary()
+            );
+        }
+    }};
 }

@@ -205,6 +205,22 @@ macro_rules! events {
                 }
                 v
             }
+
+            #[allow(unused_variables, unused_mut)]
+            fn decode(index: usize, args: &[$crate::Value]) -> ::core::option::Option<Self> {
+                #[allow(dead_code, clippy::enum_variant_names)]
+                enum K { $($variant),+ }
+                $(
+                    if index == K::$variant as usize {
+                        let mut it = args.iter();
+                        let e = Self::$variant {
+                            $($arg: <$ty as $crate::Scalar>::from_value(it.next()?)?,)*
+                        };
+                        return if it.next().is_none() { ::core::option::Option::Some(e) } else { ::core::option::Option::None };
+                    }
+                )+
+                ::core::option::Option::None
+            }
         }
     };
 }

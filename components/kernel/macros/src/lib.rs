@@ -1127,6 +1127,18 @@ fn expand_params(p: &ParamsDecl) -> Tokens {
                     _ => ::core::option::Option::None,
                 }
             }
+
+            fn index(&self) -> usize {
+                match self {
+                    #(Self::#variants(_) => #indices,)*
+                }
+            }
+
+            fn value(&self) -> ::kernel::Value {
+                match self {
+                    #(Self::#variants(v) => ::kernel::Value::from(*v),)*
+                }
+            }
         }
 
         #[doc = #values_doc]
