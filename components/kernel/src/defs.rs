@@ -253,6 +253,12 @@ pub trait EventSet {
     fn index(&self) -> usize;
     /// The event's arguments as values, in order.
     fn args(&self) -> EventArgs;
+    /// The event's declared severity.
+    fn severity(&self) -> Severity {
+        Self::DEFS
+            .get(self.index())
+            .map_or(Severity::Diagnostic, |d| d.severity)
+    }
     /// The event at `index` in `DEFS` rebuilt from its arguments (the inverse of
     /// [`index`](Self::index) and [`args`](Self::args)): None if an argument is missing,
     /// has another type, or is extra.

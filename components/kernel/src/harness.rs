@@ -360,7 +360,9 @@ impl<C: Component> Harness<C> {
 
     /// The dictionary name of channel `i`.
     fn channel_name(i: usize) -> String {
-        C::Tlm::DEFS.get(i).map_or_else(|| "?".into(), |d| screaming(d.name))
+        C::Tlm::DEFS
+            .get(i)
+            .map_or_else(|| "?".into(), |d| screaming(d.name))
     }
 
     /// The latest value of a channel, given by its variant's constructor
@@ -527,4 +529,16 @@ macro_rules! assert_no_event {
             );
         }
     }};
+}
+
+/// How many of the events a harness recorded match a pattern of the component's event
+/// enum (`count_events!(h, Ev::Fault { .. })`).
+#[macro_export]
+macro_rules! count_events {
+    ($h:expr, $pat:pat $(if $guard:expr)?) => {
+        $h.emitted()
+            .iter()
+            .filter(|e| matches!(e, $pat $(if $guard)?))
+            .count()
+    };
 }

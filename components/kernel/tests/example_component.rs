@@ -3,7 +3,7 @@
 
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
 use kernel::harness::Harness;
-use kernel::{CmdStatus, Component, ComponentKind, Value};
+use kernel::{CmdStatus, Component, ComponentKind};
 
 kernel::commands! {
     /// Commands of the heater.
@@ -93,17 +93,20 @@ fn the_heater_turns_itself_off_above_its_limit() {
         Some(CmdStatus::Ok)
     );
     assert_eq!(
-        h.set_param("Limit", Value::F64(90.0)),
+        h.set_param(HeaterParam::Limit(90.0)),
         CmdStatus::ValidationError
     );
 
-    h.invoke(|c, ctx| c.on_temp(ctx, 0, &35.0));
-    h.invoke(|c, ctx| c.on_temp(ctx, 0, &41.0));
+    h.port(Heater::on_temp, 0, &35.0);
+    h.port(Heater::on_temp, 0, &41.0);
 
     assert_eq!(
         h.sent(),
         [&HeaterOut::Power(0, 10.0), &HeaterOut::Power(0, 0.0)]
     );
-    assert_eq!(h.assert_event("OverTemp").args[0], Value::F64(41.0));
-    assert_eq!(h.tlm_history("Power"), [Value::F64(10.0), Value::F64(0.0)]);
+    assert_eq!(
+        kernel::assert_event!(h, HeaterEvent::OverTemp { temp } => temp),
+        41.0
+    );
+    assert_eq!(h.tlm_history(HeaterTlm::Power), [10.0, 0.0]);
 }

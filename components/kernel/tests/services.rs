@@ -6,26 +6,31 @@
 
 mod common;
 
-use common::{TestDeployment, Toy, ToyCmd};
+use common::{TestDeployment, Toy, ToyCmd, ToyEvent, ToyParam, ToyTlm};
 use kernel::bus::{CmdResponse, EventRecord, ParamUpdate, TlmSlot};
 use kernel::component::Outbox;
 use kernel::harness::{Harness, Record};
 use kernel::packet::{Body, CommandPacket, MAX_TLM_ENTRIES, Packet};
-use kernel::svc::dispatcher::{Dispatcher, DispatcherCmd, DispatcherOut, QUEUE_DEPTH};
-use kernel::svc::event_log::{EventLog, EventLogCmd, EventLogOut};
-use kernel::svc::health::{Health, HealthCmd, HealthOut};
-use kernel::svc::link::{Deframer, DeframerOut, Frame, Framer, FramerOut};
-use kernel::svc::param_db::{FileError, ParamDb, ParamDbCmd};
-use kernel::svc::rate_group::RateGroups;
-use kernel::svc::sequencer::{
-    self, SEQ_BASE, SeqErrorKind, SeqState, Sequencer, SequencerCmd, SequencerOut, When,
+use kernel::svc::dispatcher::{
+    Dispatcher, DispatcherCmd, DispatcherEvent, DispatcherOut, DispatcherTlm, QUEUE_DEPTH,
 };
-use kernel::svc::tlm_chan::{TlmChan, TlmChanOut};
+use kernel::svc::event_log::{EventLog, EventLogCmd, EventLogEvent, EventLogOut, EventLogTlm};
+use kernel::svc::health::{Health, HealthCmd, HealthEvent, HealthOut, HealthTlm};
+use kernel::svc::link::{
+    Deframer, DeframerEvent, DeframerOut, DeframerTlm, Frame, Framer, FramerOut, FramerTlm,
+};
+use kernel::svc::param_db::{FileError, ParamDb, ParamDbCmd, ParamDbEvent};
+use kernel::svc::rate_group::{RateGroupEvent, RateGroupTlm, RateGroups};
+use kernel::svc::sequencer::{
+    self, SEQ_BASE, SeqErrorKind, SeqState, Sequencer, SequencerCmd, SequencerEvent, SequencerOut,
+    SequencerParam, SequencerTlm, When,
+};
+use kernel::svc::tlm_chan::{TlmChan, TlmChanEvent, TlmChanOut, TlmChanTlm};
 use kernel::svc::{
     DispatchService, EventService, ParamService, RateGroupService, TelemetryService,
 };
 use kernel::time::{Time, TimeBase};
-use kernel::{CmdStatus, Severity, Value};
+use kernel::{CmdStatus, EventSet, Severity, Value};
 
 fn cmd(opcode: u32, seq: u32) -> CommandPacket {
     CommandPacket::new(opcode, seq, &[]).unwrap()
@@ -70,7 +75,21 @@ fn dispatcher_routes_commands_and_returns_each_response_on_its_input_port() {
     assert_eq!(dispatch_next(&mut h, true), (0, cmd(0x1000, 1)));
     assert_eq!(dispatch_next(&mut h, true), (1, cmd(0x2000, 2)));
     assert!(h.comp.next().is_none());
-    assert_eq!(h.event_names(), ["Dispatched", "Dispatched"]);
+    assert_eq!(
+        h.emitted(),
+        [
+            DispatcherEvent::Dispatched {
+                opcode: 0x1000,
+                seq: 1,
+                port: 0
+            },
+            DispatcherEvent::Dispatched {
+                opcode: 0x2000,
+                seq: 2,
+                port: 1
+            }
+        ]
+    );
     h.clear_history();
 
     // Answers come back in any order and go out on the port their command came in on.
@@ -83,10 +102,20 @@ fn dispatcher_routes_commands_and_returns_each_response_on_its_input_port() {
             &DispatcherOut::Status(0, resp(0x1000, 1, CmdStatus::ExecutionError)),
         ]
     );
-    assert_eq!(h.event_names(), ["Completed", "Failed"]);
+    assert!(matches!(
+        h.emitted()[..],
+        [
+            DispatcherEvent::Completed { .. },
+            DispatcherEvent::Failed { .. }
+        ]
+    ));
     assert_eq!(
-        &h.assert_event("Failed").args[..],
-        &[Value::U32(0x1000), Value::U32(1), Value::U8(4)]
+        kernel::assert_event!(h, DispatcherEvent::Failed { .. }),
+        DispatcherEvent::Failed {
+            opcode: 0x1000,
+            seq: 1,
+            status: 4
+        }
     );
     // A response nobody is waiting for is not forwarded.
     h.clear_history();
@@ -94,9 +123,9 @@ fn dispatcher_routes_commands_and_returns_each_response_on_its_input_port() {
     assert!(h.sent().is_empty());
 
     h.schedule();
-    assert_eq!(h.tlm("Dispatched"), Some(Value::U32(2)));
-    assert_eq!(h.tlm("Errors"), Some(Value::U32(1)));
-    assert_eq!(h.tlm("Refused"), Some(Value::U32(0)));
+    assert_eq!(h.tlm(DispatcherTlm::Dispatched), Some(2));
+    assert_eq!(h.tlm(DispatcherTlm::Errors), Some(1));
+    assert_eq!(h.tlm(DispatcherTlm::Refused), Some(0));
 }
 
 #[test]
@@ -104,7 +133,7 @@ fn dispatcher_answers_an_unowned_opcode_invalid_opcode() {
     let mut h = Harness::with_base(Dispatcher::new(), 0x0100_0000);
     h.comp.accept(0, cmd(0x0777_0000, 9));
     dispatch_next(&mut h, false);
-    h.assert_event("InvalidOpcode");
+    kernel::assert_event!(h, DispatcherEvent::InvalidOpcode { .. });
     assert_eq!(
         h.responses(),
         [&resp(0x0777_0000, 9, CmdStatus::InvalidOpcode)]
@@ -124,14 +153,14 @@ fn dispatcher_queue_overflow_is_refused_counted_and_reported_once() {
     assert!(!h.comp.accept(0, cmd(0x1000, 99)), "the queue is full");
     assert!(!h.comp.accept(1, cmd(0x1000, 100)));
     h.schedule();
-    let e = h.assert_event("QueueFull");
-    assert_eq!(e.severity, Severity::WarningHi);
-    assert_eq!(&e.args[..], &[Value::U32(2)]);
-    assert_eq!(h.tlm("Refused"), Some(Value::U32(2)));
+    let e = kernel::assert_event!(h, DispatcherEvent::QueueFull { .. });
+    assert_eq!(e.severity(), Severity::WarningHi);
+    assert_eq!(e, DispatcherEvent::QueueFull { dropped: 2 });
+    assert_eq!(h.tlm(DispatcherTlm::Refused), Some(2));
     // Reported once per growth, not every cycle.
     h.clear_history();
     h.schedule();
-    h.assert_no_event("QueueFull");
+    kernel::assert_no_event!(h, DispatcherEvent::QueueFull { .. });
     // The queued commands are all still there, in order.
     let seqs: Vec<u32> = std::iter::from_fn(|| h.comp.next().map(|(_, c)| c.seq)).collect();
     assert_eq!(seqs, (0..QUEUE_DEPTH as u32).collect::<Vec<_>>());
@@ -145,9 +174,18 @@ fn dispatcher_forgets_the_oldest_command_in_flight_rather_than_stall() {
         assert!(h.comp.accept(1, cmd(0x1000, s)));
         dispatch_next(&mut h, true);
     }
-    let e = h.assert_event("Forgotten");
-    assert_eq!(&e.args[..], &[Value::U32(0x1000), Value::U32(0)]);
-    assert_eq!(h.events_named("Forgotten").len(), 1);
+    let e = kernel::assert_event!(h, DispatcherEvent::Forgotten { .. });
+    assert_eq!(
+        e,
+        DispatcherEvent::Forgotten {
+            opcode: 0x1000,
+            seq: 0
+        }
+    );
+    assert_eq!(
+        kernel::count_events!(h, DispatcherEvent::Forgotten { .. }),
+        1
+    );
     // The forgotten command's late answer is not forwarded; the others' are.
     h.invoke(|d, ctx| d.on_response(ctx, &resp(0x1000, 0, CmdStatus::Ok)));
     h.invoke(|d, ctx| d.on_response(ctx, &resp(0x1000, 1, CmdStatus::Ok)));
@@ -186,9 +224,9 @@ fn event_log_counts_by_severity_and_forwards_everything_by_default() {
         &EventLogOut::Event(0, event(0x5000, Severity::Fatal))
     );
     h.schedule();
-    assert_eq!(h.tlm("Fatal"), Some(Value::U32(1)));
-    assert_eq!(h.tlm("WarningLo"), Some(Value::U32(3)));
-    assert_eq!(h.tlm("Diagnostic"), Some(Value::U32(7)));
+    assert_eq!(h.tlm(EventLogTlm::Fatal), Some(1));
+    assert_eq!(h.tlm(EventLogTlm::WarningLo), Some(3));
+    assert_eq!(h.tlm(EventLogTlm::Diagnostic), Some(7));
     assert_eq!(h.comp.recent().count(), 28);
 }
 
@@ -232,9 +270,9 @@ fn event_log_keeps_the_latest_events_and_reports_bus_losses() {
     }
     while h.bus.events.pop().is_some() {}
     h.schedule();
-    let e = h.assert_event("EventsDropped");
-    assert_eq!(&e.args[..], &[Value::U32(6)]);
-    assert_eq!(h.tlm("Dropped"), Some(Value::U32(6)));
+    let e = kernel::assert_event!(h, EventLogEvent::EventsDropped { .. });
+    assert_eq!(e, EventLogEvent::EventsDropped { total: 6 });
+    assert_eq!(h.tlm(EventLogTlm::Dropped), Some(6));
 }
 
 // ---------------------------------------------------------------- telemetry
@@ -290,8 +328,8 @@ fn telemetry_service_packs_updated_channels_splitting_past_24_per_packet() {
         .pack(&mut out, Time::zero(TimeBase::Sim), s.iter_mut());
     assert!(out.is_empty());
     h.schedule();
-    assert_eq!(h.tlm("Packets"), Some(Value::U32(2)));
-    assert_eq!(h.tlm("Values"), Some(Value::U32(29)));
+    assert_eq!(h.tlm(TlmChanTlm::Packets), Some(2));
+    assert_eq!(h.tlm(TlmChanTlm::Values), Some(29));
 }
 
 #[test]
@@ -304,8 +342,11 @@ fn telemetry_service_counts_and_reports_packets_lost_to_a_full_outbox() {
         .pack(&mut out, Time::zero(TimeBase::Sim), s.iter_mut());
     assert_eq!(out.len(), out.capacity());
     h.schedule();
-    assert_eq!(&h.assert_event("PacketsDropped").args[..], &[Value::U32(1)]);
-    assert_eq!(h.tlm("Dropped"), Some(Value::U32(1)));
+    assert_eq!(
+        kernel::assert_event!(h, TlmChanEvent::PacketsDropped { .. }),
+        TlmChanEvent::PacketsDropped { total: 1 }
+    );
+    assert_eq!(h.tlm(TlmChanTlm::Dropped), Some(1));
 }
 
 #[test]
@@ -316,11 +357,8 @@ fn on_change_channels_record_only_changes_and_others_every_write() {
     h.command(ToyCmd::Set { value: 4 });
     h.schedule();
     // `Value` is on_change, `Ticks` is written every time.
-    assert_eq!(h.tlm_history("Value"), [Value::U32(0), Value::U32(4)]);
-    assert_eq!(
-        h.tlm_history("Ticks"),
-        [Value::U32(1), Value::U32(2), Value::U32(3)]
-    );
+    assert_eq!(h.tlm_history(ToyTlm::Value), [0, 4]);
+    assert_eq!(h.tlm_history(ToyTlm::Ticks), [1, 2, 3]);
 }
 
 // ---------------------------------------------------------------- parameters
@@ -330,7 +368,7 @@ fn prm_set_validates_range_and_format_before_the_component_sees_it() {
     let mut h = Harness::new(Toy::default());
     h.load_defaults();
     assert_eq!(h.comp.gain, 1.0);
-    assert_eq!(h.set_param("Gain", Value::F64(2.5)), CmdStatus::Ok);
+    assert_eq!(h.set_param(ToyParam::Gain(2.5)), CmdStatus::Ok);
     assert_eq!(h.comp.gain, 2.5);
     assert_eq!(
         h.param_updates(),
@@ -340,19 +378,22 @@ fn prm_set_validates_range_and_format_before_the_component_sees_it() {
         }]
     );
     assert_eq!(
-        h.set_param("Gain", Value::F64(10.5)),
+        h.set_param(ToyParam::Gain(10.5)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        h.set_param("Gain", Value::F64(-0.1)),
+        h.set_param(ToyParam::Gain(-0.1)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        h.set_param("Gain", Value::F64(f64::NAN)),
+        h.set_param(ToyParam::Gain(f64::NAN)),
         CmdStatus::ValidationError
     );
     // Four bytes are an f32, not the f64 the parameter is: wrong bytes.
-    assert_eq!(h.set_param("Gain", Value::F32(2.0)), CmdStatus::FormatError);
+    assert_eq!(
+        h.set_param_value(ToyParam::Gain, Value::F32(2.0)),
+        CmdStatus::FormatError
+    );
     let base = kernel::defs::PRM_SET_BASE;
     assert_eq!(h.command_raw(base, &[0; 9]), Some(CmdStatus::FormatError));
     assert_eq!(h.command_raw(base, &[]), Some(CmdStatus::FormatError));
@@ -377,11 +418,17 @@ fn param_db_saves_and_loads_its_file_round_trip() {
         h.invoke(|c, ctx| c.stage(ctx, ParamUpdate { id, value: v }));
     }
     assert_eq!(h.command(ParamDbCmd::SaveFile {}), Some(CmdStatus::Ok));
-    assert_eq!(&h.assert_event("Saved").args[..], &[Value::U32(2)]);
+    assert_eq!(
+        kernel::assert_event!(h, ParamDbEvent::Saved { .. }),
+        ParamDbEvent::Saved { count: 2 }
+    );
 
     let mut h2 = Harness::new(ParamDb::with_file(&path));
     h2.invoke(|c, ctx| c.load(ctx));
-    assert_eq!(&h2.assert_event("Loaded").args[..], &[Value::U32(2)]);
+    assert_eq!(
+        kernel::assert_event!(h2, ParamDbEvent::Loaded { .. }),
+        ParamDbEvent::Loaded { count: 2 }
+    );
     assert_eq!(h2.comp.value(0x1000), Some(Value::F64(3.5)));
     assert_eq!(h2.comp.value(0x2000), Some(Value::U8(7)));
     assert_eq!(h2.comp.value(0x3000), None);
@@ -425,9 +472,14 @@ fn param_db_refuses_every_corruption_of_its_file_with_a_warning() {
         std::fs::write(&path, &bytes).unwrap();
         let mut h = Harness::new(ParamDb::with_file(&path));
         h.invoke(|c, ctx| c.load(ctx));
-        let e = h.assert_event("FileCorrupt");
-        assert_eq!(e.severity, Severity::WarningHi);
-        assert_eq!(&e.args[..], &[Value::U8(reason as u8)]);
+        let e = kernel::assert_event!(h, ParamDbEvent::FileCorrupt { .. });
+        assert_eq!(e.severity(), Severity::WarningHi);
+        assert_eq!(
+            e,
+            ParamDbEvent::FileCorrupt {
+                reason: reason as u8
+            }
+        );
         assert!(h.comp.entries().is_empty());
     }
     let _ = std::fs::remove_file(path);
@@ -437,7 +489,10 @@ fn param_db_refuses_every_corruption_of_its_file_with_a_warning() {
 fn param_db_missing_file_warns_and_save_without_file_fails_cleanly() {
     let mut h = Harness::new(ParamDb::with_file(temp_path("prm-never-written.bin")));
     h.invoke(|c, ctx| c.load(ctx));
-    assert_eq!(h.assert_event("FileMissing").severity, Severity::WarningLo);
+    assert_eq!(
+        kernel::assert_event!(h, ParamDbEvent::FileMissing { .. }).severity(),
+        Severity::WarningLo
+    );
     assert!(h.comp.entries().is_empty());
 
     let mut h = Harness::new(ParamDb::new());
@@ -445,13 +500,13 @@ fn param_db_missing_file_warns_and_save_without_file_fails_cleanly() {
         h.command(ParamDbCmd::SaveFile {}),
         Some(CmdStatus::ExecutionError)
     );
-    h.assert_event("SaveFailed");
+    kernel::assert_event!(h, ParamDbEvent::SaveFailed { .. });
     let mut h = Harness::new(ParamDb::with_file("/nonexistent-dir/x/params.bin"));
     assert_eq!(
         h.command(ParamDbCmd::SaveFile {}),
         Some(CmdStatus::ExecutionError)
     );
-    h.assert_event("SaveFailed");
+    kernel::assert_event!(h, ParamDbEvent::SaveFailed { .. });
 }
 
 // ---------------------------------------------------------------- rate groups
@@ -461,30 +516,37 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
     let mut h = Harness::new(RateGroups::new());
     h.invoke(|c, ctx| c.record(ctx, 0, 400_000, 1_000_000));
     h.invoke(|c, ctx| c.record(ctx, 1, 2_000_000, 10_000_000));
-    h.assert_no_event("CycleSlip");
-    assert_eq!(h.tlm_as::<[u64; 4]>("MaxTimeUs"), [400, 2000, 0, 0]);
+    kernel::assert_no_event!(h, RateGroupEvent::CycleSlip { .. });
+    assert_eq!(h.tlm_last(RateGroupTlm::MaxTimeUs), [400, 2000, 0, 0]);
     h.invoke(|c, ctx| c.record(ctx, 0, 1_500_000, 1_000_000));
     h.invoke(|c, ctx| c.record(ctx, 0, 700_000, 1_000_000));
-    let e = h.assert_event("CycleSlip");
-    assert_eq!(e.severity, Severity::WarningHi);
+    let e = kernel::assert_event!(h, RateGroupEvent::CycleSlip { .. });
+    assert_eq!(e.severity(), Severity::WarningHi);
     assert_eq!(
-        &e.args[..],
-        &[Value::U8(0), Value::U64(1500), Value::U64(1000)]
+        e,
+        RateGroupEvent::CycleSlip {
+            group: 0,
+            elapsed_us: 1500,
+            period_us: 1000
+        }
     );
-    assert_eq!(h.events_named("CycleSlip").len(), 1);
-    assert_eq!(h.comp.slips(), [1, 0, 0, 0]);
-    assert_eq!(h.tlm("Slips"), Some(Value::U32(1)));
     assert_eq!(
-        h.tlm_as::<[u64; 4]>("MaxTimeUs"),
+        kernel::count_events!(h, RateGroupEvent::CycleSlip { .. }),
+        1
+    );
+    assert_eq!(h.comp.slips(), [1, 0, 0, 0]);
+    assert_eq!(h.tlm(RateGroupTlm::Slips), Some(1));
+    assert_eq!(
+        h.tlm_last(RateGroupTlm::MaxTimeUs),
         [1500, 2000, 0, 0],
         "the max stays"
     );
     assert_eq!(
-        h.tlm_values("MaxTimeUs").len(),
+        h.tlm_history(RateGroupTlm::MaxTimeUs).len(),
         3,
         "on change: 400, 2000, 1500"
     );
-    assert_eq!(h.tlm("Cycles"), Some(Value::U64(4)));
+    assert_eq!(h.tlm(RateGroupTlm::Cycles), Some(4));
 }
 
 // ---------------------------------------------------------------- health
@@ -496,20 +558,30 @@ fn health_warns_of_a_late_ping_and_reports_recovery() {
     let pings = h.take_sent();
     assert_eq!(pings, [HealthOut::Ping(0, 1), HealthOut::Ping(1, 2)]);
     // Port 0 answers at once, port 1 never.
-    h.invoke(|c, ctx| c.on_pong(ctx, 0, &1));
+    h.port(Health::on_pong, 0, &1);
     for _ in 0..3 {
         h.schedule();
     }
-    h.invoke(|c, ctx| c.on_pong(ctx, 0, &3)); // answering the second ping of port 0
-    let late = h.events_named("PingLate");
-    assert_eq!(late.len(), 1, "{:?}", h.event_names());
-    assert_eq!(&late[0].args[..], &[Value::U8(1), Value::U32(3)]);
-    assert_eq!(h.tlm("LatePings"), Some(Value::U32(1)));
+    h.port(Health::on_pong, 0, &3); // answering the second ping of port 0
+    assert_eq!(
+        kernel::count_events!(h, HealthEvent::PingLate { .. }),
+        1,
+        "{:?}",
+        h.event_summary()
+    );
+    assert_eq!(
+        kernel::assert_event!(h, HealthEvent::PingLate { .. }),
+        HealthEvent::PingLate { port: 1, cycles: 3 }
+    );
+    assert_eq!(h.tlm(HealthTlm::LatePings), Some(1));
     // A pong with the wrong key is not an answer.
-    h.invoke(|c, ctx| c.on_pong(ctx, 1, &99));
-    h.assert_no_event("PingRecovered");
-    h.invoke(|c, ctx| c.on_pong(ctx, 1, &2));
-    assert_eq!(&h.assert_event("PingRecovered").args[..], &[Value::U8(1)]);
+    h.port(Health::on_pong, 1, &99);
+    kernel::assert_no_event!(h, HealthEvent::PingRecovered { .. });
+    h.port(Health::on_pong, 1, &2);
+    assert_eq!(
+        kernel::assert_event!(h, HealthEvent::PingRecovered { .. }),
+        HealthEvent::PingRecovered { port: 1 }
+    );
     h.schedule();
     assert!(
         h.take_sent().contains(&HealthOut::Ping(1, 5)),
@@ -521,27 +593,36 @@ fn health_warns_of_a_late_ping_and_reports_recovery() {
 fn health_reports_drop_counters_when_they_grow() {
     let mut h = Harness::new(Health::new(3));
     h.schedule();
-    h.assert_no_event("Drops");
+    kernel::assert_no_event!(h, HealthEvent::Drops { .. });
     h.bus.drops.async_queue = 2;
     h.bus.drops.unconnected = 1;
     h.schedule();
-    let e = h.assert_event("Drops");
+    let e = kernel::assert_event!(h, HealthEvent::Drops { .. });
     assert_eq!(
-        &e.args[..],
-        &[Value::U32(0), Value::U32(1), Value::U32(2), Value::U32(0)]
+        e,
+        HealthEvent::Drops {
+            outbox: 0,
+            unconnected: 1,
+            async_queue: 2,
+            routing: 0
+        }
     );
-    assert_eq!(h.tlm("QueueDrops"), Some(Value::U32(2)));
-    assert_eq!(h.tlm("UnconnectedDrops"), Some(Value::U32(1)));
+    assert_eq!(h.tlm(HealthTlm::QueueDrops), Some(2));
+    assert_eq!(h.tlm(HealthTlm::UnconnectedDrops), Some(1));
     h.schedule();
     assert_eq!(
-        h.events_named("Drops").len(),
+        kernel::count_events!(h, HealthEvent::Drops { .. }),
         1,
         "only when a counter grows"
     );
     h.bus.drops.throttled = 5;
     h.schedule();
-    assert_eq!(h.events_named("Drops").len(), 1, "throttling is not a loss");
-    assert_eq!(h.tlm("Throttled"), Some(Value::U32(5)));
+    assert_eq!(
+        kernel::count_events!(h, HealthEvent::Drops { .. }),
+        1,
+        "throttling is not a loss"
+    );
+    assert_eq!(h.tlm(HealthTlm::Throttled), Some(5));
 }
 
 #[test]
@@ -555,7 +636,7 @@ fn health_disabled_sends_no_pings() {
         h.schedule();
     }
     assert!(h.sent().is_empty());
-    h.assert_no_event("PingLate");
+    kernel::assert_no_event!(h, HealthEvent::PingLate { .. });
 }
 
 // ---------------------------------------------------------------- framer, deframer
@@ -565,9 +646,9 @@ fn framer_encodes_each_input_as_a_packet_with_growing_sequence_numbers() {
     let mut h = Harness::new(Framer::new());
     h.set_time_s(1.25);
     let r = resp(0x1000, 4, CmdStatus::Ok);
-    h.invoke(|c, ctx| c.on_response(ctx, 0, &r));
+    h.port(Framer::on_response, 0, &r);
     let e = event(0x2000, Severity::WarningHi);
-    h.invoke(|c, ctx| c.on_event(ctx, 0, &e));
+    h.port(Framer::on_event, 0, &e);
     let frames = h.take_sent();
     assert_eq!(frames.len(), 2);
     let FramerOut::Frame(_, f0) = &frames[0];
@@ -579,11 +660,8 @@ fn framer_encodes_each_input_as_a_packet_with_growing_sequence_numbers() {
     assert_eq!((p0.header.seq, p1.header.seq), (0, 1));
     assert_eq!(p0.header.time, Time::from_micros(TimeBase::Sim, 1_250_000));
     h.schedule();
-    assert_eq!(h.tlm("Frames"), Some(Value::U32(2)));
-    assert_eq!(
-        h.tlm("Bytes"),
-        Some(Value::U64((f0.len() + f1.len()) as u64))
-    );
+    assert_eq!(h.tlm(FramerTlm::Frames), Some(2));
+    assert_eq!(h.tlm(FramerTlm::Bytes), Some((f0.len() + f1.len()) as u64));
 }
 
 fn encoded(p: &Packet) -> Frame {
@@ -620,7 +698,7 @@ fn deframer_refuses_bad_packets_with_events_and_loses_no_good_one() {
         &good[..],
     ];
     for bytes in inputs {
-        h.invoke(|c, ctx| c.on_bytes(ctx, 0, bytes));
+        h.port(Deframer::on_bytes, 0, bytes);
     }
     assert_eq!(
         h.sent(),
@@ -630,21 +708,23 @@ fn deframer_refuses_bad_packets_with_events_and_loses_no_good_one() {
         ]
     );
     let reasons: Vec<u8> = h
-        .events_named("BadPacket")
+        .emitted()
         .iter()
-        .map(|e| match e.args[0] {
-            Value::U8(r) => r,
-            _ => panic!(),
+        .filter_map(|e| match e {
+            DeframerEvent::BadPacket { reason, .. } => Some(*reason),
+            _ => None,
         })
         .collect();
     assert_eq!(reasons, [1, 2, 3, 4, 6]);
     assert_eq!(
-        &h.assert_event("NotACommand").args[..],
-        &[Value::U8(kernel::packet::PacketKind::Telemetry as u8)]
+        kernel::assert_event!(h, DeframerEvent::NotACommand { .. }),
+        DeframerEvent::NotACommand {
+            kind: kernel::packet::PacketKind::Telemetry as u8
+        }
     );
     h.schedule();
-    assert_eq!(h.tlm("Commands"), Some(Value::U32(2)));
-    assert_eq!(h.tlm("Refused"), Some(Value::U32(6)));
+    assert_eq!(h.tlm(DeframerTlm::Commands), Some(2));
+    assert_eq!(h.tlm(DeframerTlm::Refused), Some(6));
 }
 
 #[test]
@@ -661,7 +741,7 @@ fn deframer_routes_data_products_to_the_port_they_name_and_refuses_other_ports()
         Packet::new(2, t, Body::Command(cmd(0x1000, 1))),
     ] {
         let bytes = encoded(&p);
-        h.invoke(|c, ctx| c.on_bytes(ctx, 0, &bytes));
+        h.port(Deframer::on_bytes, 0, &bytes);
     }
     assert_eq!(
         h.sent(),
@@ -671,15 +751,17 @@ fn deframer_routes_data_products_to_the_port_they_name_and_refuses_other_ports()
         ]
     );
     assert_eq!(
-        &h.assert_event("BadDataPort").args[..],
-        &[Value::U8(DATA_PORTS as u8)]
+        kernel::assert_event!(h, DeframerEvent::BadDataPort { .. }),
+        DeframerEvent::BadDataPort {
+            port: DATA_PORTS as u8
+        }
     );
     // A data product gets no command response and is not a command.
     assert!(h.responses().is_empty());
-    h.assert_no_event("NotACommand");
+    kernel::assert_no_event!(h, DeframerEvent::NotACommand { .. });
     h.schedule();
-    assert_eq!(h.tlm("DataProducts"), Some(Value::U32(1)));
-    assert_eq!(h.tlm("Refused"), Some(Value::U32(1)));
+    assert_eq!(h.tlm(DeframerTlm::DataProducts), Some(1));
+    assert_eq!(h.tlm(DeframerTlm::Refused), Some(1));
     assert!(DataPacket::new(0, &[0; kernel::packet::MAX_DATA + 1]).is_none());
 }
 
@@ -689,14 +771,14 @@ fn deframer_routes_data_products_to_the_port_they_name_and_refuses_other_ports()
 fn event_throttle_suppresses_counts_and_clears_by_command() {
     let mut h = Harness::new(Toy::default());
     assert_eq!(h.command(ToyCmd::Spam { count: 5 }), Some(CmdStatus::Ok));
-    assert_eq!(h.events_named("Noise").len(), 3);
+    assert_eq!(kernel::count_events!(h, ToyEvent::Noise { .. }), 3);
     assert_eq!(h.bus.drops.throttled, 2);
     // A throttle does not affect other events.
     h.command(ToyCmd::Set { value: 1 });
-    h.assert_event("ValueSet");
+    kernel::assert_event!(h, ToyEvent::ValueSet { .. });
     assert_eq!(h.clear_throttles(), Some(CmdStatus::Ok));
     h.command(ToyCmd::Spam { count: 1 });
-    assert_eq!(h.events_named("Noise").len(), 4);
+    assert_eq!(kernel::count_events!(h, ToyEvent::Noise { .. }), 4);
     assert_eq!(
         h.command_raw(kernel::defs::THROTTLE_CLEAR, &[0]),
         Some(CmdStatus::FormatError)
@@ -828,7 +910,7 @@ fn sent_cmd(h: &mut Harness<Sequencer>) -> Option<CommandPacket> {
 
 fn answer(h: &mut Harness<Sequencer>, c: &CommandPacket, status: CmdStatus) {
     let r = resp(c.opcode, c.seq, status);
-    h.invoke(|s, ctx| s.on_status(ctx, 1, &r));
+    h.port(Sequencer::on_status, 1, &r);
 }
 
 #[test]
@@ -837,12 +919,15 @@ fn sequencer_sends_each_command_at_its_time_and_waits_for_its_response() {
     h.schedule();
     assert!(h.sent().is_empty(), "nothing before RUN");
     assert_eq!(h.command(SequencerCmd::Run {}), Some(CmdStatus::Ok));
-    assert_eq!(&h.assert_event("Started").args[..], &[Value::U32(3)]);
+    assert_eq!(
+        kernel::assert_event!(h, SequencerEvent::Started { .. }),
+        SequencerEvent::Started { steps: 3 }
+    );
     h.schedule();
     let c0 = sent_cmd(&mut h).unwrap();
     assert_eq!((c0.opcode, &c0.args[..]), (0x1000, &[5u8][..]));
     assert!(c0.seq >= SEQ_BASE);
-    assert_eq!(h.tlm("State"), Some(Value::U8(2)));
+    assert_eq!(h.tlm(SequencerTlm::State), Some(2));
     // Waiting for the response: nothing more is sent.
     h.advance_us(2_000_000);
     h.schedule();
@@ -874,12 +959,15 @@ fn sequencer_sends_each_command_at_its_time_and_waits_for_its_response() {
     let c2 = sent_cmd(&mut h).unwrap();
     assert_eq!(&c2.args[..], &[6u8][..]);
     answer(&mut h, &c2, CmdStatus::Ok);
-    assert_eq!(&h.assert_event("Completed").args[..], &[Value::U32(3)]);
+    assert_eq!(
+        kernel::assert_event!(h, SequencerEvent::Completed { .. }),
+        SequencerEvent::Completed { steps: 3 }
+    );
     h.schedule();
-    assert_eq!(h.tlm("State"), Some(Value::U8(0)));
-    assert_eq!(h.tlm("Completed"), Some(Value::U32(1)));
-    assert_eq!(h.tlm("Index"), Some(Value::U32(3)));
-    h.assert_no_event("Failed");
+    assert_eq!(h.tlm(SequencerTlm::State), Some(0));
+    assert_eq!(h.tlm(SequencerTlm::Completed), Some(1));
+    assert_eq!(h.tlm(SequencerTlm::Index), Some(3));
+    kernel::assert_no_event!(h, SequencerEvent::Failed { .. });
 }
 
 #[test]
@@ -892,11 +980,15 @@ fn sequencer_stops_on_the_first_failure_with_a_warning_hi_event() {
     h.schedule();
     let c1 = sent_cmd(&mut h).unwrap();
     answer(&mut h, &c1, CmdStatus::ExecutionError);
-    let e = h.assert_event("Failed");
-    assert_eq!(e.severity, Severity::WarningHi);
+    let e = kernel::assert_event!(h, SequencerEvent::Failed { .. });
+    assert_eq!(e.severity(), Severity::WarningHi);
     assert_eq!(
-        &e.args[..],
-        &[Value::U32(1), Value::U32(0x1001), Value::U8(4)]
+        e,
+        SequencerEvent::Failed {
+            index: 1,
+            opcode: 0x1001,
+            status: 4
+        }
     );
     for _ in 0..10 {
         h.advance_us(100_000);
@@ -904,8 +996,8 @@ fn sequencer_stops_on_the_first_failure_with_a_warning_hi_event() {
     }
     assert!(sent_cmd(&mut h).is_none(), "the third command never goes");
     assert_eq!(h.comp.state(), SeqState::Idle);
-    assert_eq!(h.tlm("Failed"), Some(Value::U32(1)));
-    h.assert_no_event("Completed");
+    assert_eq!(h.tlm(SequencerTlm::Failed), Some(1));
+    kernel::assert_no_event!(h, SequencerEvent::Completed { .. });
     // It can be run again from the start.
     assert_eq!(h.command(SequencerCmd::Run {}), Some(CmdStatus::Ok));
     h.schedule();
@@ -915,9 +1007,9 @@ fn sequencer_stops_on_the_first_failure_with_a_warning_hi_event() {
 #[test]
 fn sequencer_times_out_waiting_for_a_response() {
     let mut h = seq_harness("R0 toy.HOLD\nR0 toy.SET 1\n");
-    assert_eq!(h.set_param("TimeoutMs", Value::U32(200)), CmdStatus::Ok);
+    assert_eq!(h.set_param(SequencerParam::TimeoutMs(200)), CmdStatus::Ok);
     assert_eq!(
-        h.set_param("TimeoutMs", Value::U32(0)),
+        h.set_param(SequencerParam::TimeoutMs(0)),
         CmdStatus::ValidationError
     );
     h.command(SequencerCmd::Run {});
@@ -925,12 +1017,18 @@ fn sequencer_times_out_waiting_for_a_response() {
     let c = sent_cmd(&mut h).unwrap();
     h.advance_us(199_999);
     h.schedule();
-    h.assert_no_event("Timeout");
+    kernel::assert_no_event!(h, SequencerEvent::Timeout { .. });
     h.advance_us(1);
     h.schedule();
-    let e = h.assert_event("Timeout");
-    assert_eq!(e.severity, Severity::WarningHi);
-    assert_eq!(&e.args[..], &[Value::U32(0), Value::U32(0x1002)]);
+    let e = kernel::assert_event!(h, SequencerEvent::Timeout { .. });
+    assert_eq!(e.severity(), Severity::WarningHi);
+    assert_eq!(
+        e,
+        SequencerEvent::Timeout {
+            index: 0,
+            opcode: 0x1002
+        }
+    );
     assert_eq!(h.comp.state(), SeqState::Idle);
     // The late answer changes nothing.
     answer(&mut h, &c, CmdStatus::Ok);
@@ -949,7 +1047,10 @@ fn sequencer_cancel_busy_and_not_loaded() {
     h.command(SequencerCmd::Run {});
     assert_eq!(h.command(SequencerCmd::Run {}), Some(CmdStatus::Busy));
     assert_eq!(h.command(SequencerCmd::Cancel {}), Some(CmdStatus::Ok));
-    assert_eq!(&h.assert_event("Cancelled").args[..], &[Value::U32(0)]);
+    assert_eq!(
+        kernel::assert_event!(h, SequencerEvent::Cancelled { .. }),
+        SequencerEvent::Cancelled { index: 0 }
+    );
     h.advance_us(10_000_000);
     h.schedule();
     assert!(h.sent().is_empty());
@@ -960,8 +1061,11 @@ fn sequencer_cancel_busy_and_not_loaded() {
         Some(CmdStatus::ExecutionError)
     );
     assert_eq!(
-        &h.assert_event("NotLoaded").args[..],
-        &[Value::U32(1), Value::U8(SeqErrorKind::ArgCount as u8)]
+        kernel::assert_event!(h, SequencerEvent::NotLoaded { .. }),
+        SequencerEvent::NotLoaded {
+            line: 1,
+            reason: SeqErrorKind::ArgCount as u8
+        }
     );
 }
 
