@@ -5,7 +5,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use arm_io::{ArmIo, ArmIoOut};
+use arm_io::{ArmIo, ArmIoEvent, ArmIoOut};
 use kernel::harness::Harness;
 use sim::Scenario;
 use testbed::{FaultKind, SimHardware};
@@ -52,7 +52,7 @@ fn the_arm_follows_joint_commands() {
     let mut h = harness();
     let mut q = *sim(&h).start_q();
     q[0] += 0.01;
-    h.invoke(|c, ctx| c.on_joint_cmd(ctx, 0, &JointCmd { q, qd: [0.0; 7] }));
+    h.port(ArmIo::on_joint_cmd, 0, &JointCmd { q, qd: [0.0; 7] });
     for _ in 0..500 {
         step(&mut h);
     }
@@ -71,11 +71,11 @@ fn a_nan_command_is_refused_with_an_event_and_not_integrated() {
     let before = sim(&h).joint_state().q;
     let mut q = before;
     q[2] = f64::NAN;
-    h.invoke(|c, ctx| c.on_joint_cmd(ctx, 0, &JointCmd { q, qd: [0.0; 7] }));
+    h.port(ArmIo::on_joint_cmd, 0, &JointCmd { q, qd: [0.0; 7] });
     for _ in 0..10 {
         step(&mut h);
     }
-    h.assert_event("CommandRefused");
+    kernel::assert_event!(h, ArmIoEvent::CommandRefused { .. });
     let after = sim(&h).joint_state().q;
     assert!(after.iter().all(|x| x.is_finite()));
     assert!((after[2] - before[2]).abs() < 1e-3);

@@ -8,10 +8,11 @@
 
 use arm_driver::model::{HOME, WamModel};
 use arm_driver::{
-    ArmDriver, ArmDriverCmd, ArmDriverOut, CYCLE_S, FaultReason, Mode, N_STATE_PORTS,
+    ArmDriver, ArmDriverCmd, ArmDriverEvent, ArmDriverOut, ArmDriverParam, ArmDriverTlm, CYCLE_S,
+    FaultReason, Mode, N_STATE_PORTS,
 };
+use kernel::CmdStatus;
 use kernel::harness::{Harness, Record};
-use kernel::{CmdStatus, Value};
 use wam::{ArmState, JointCmd, JointFeedback, JointTarget, Joints, N_JOINTS};
 
 /// A pose well inside the limits.
@@ -52,14 +53,14 @@ impl Rig {
             qd: [0.0; N_JOINTS],
             seq: self.seq,
         };
-        self.h.invoke(|c, ctx| c.on_feedback(ctx, 0, &fb));
+        self.h.port(ArmDriver::on_feedback, 0, &fb);
     }
 
     /// Both halves of a cycle: `schedule` (the reading half), then `actuate` (the command
     /// half).
     fn step(&mut self) {
         self.h.schedule();
-        self.h.invoke(|c, ctx| c.actuate(ctx));
+        self.h.phase(ArmDriver::actuate);
     }
 
     /// One cycle with a perfect servo: feedback = the measured position, then both halves;
@@ -85,7 +86,7 @@ impl Rig {
 
     fn target(&mut self, q: Joints, qd: Joints) {
         let t = JointTarget { q, qd };
-        self.h.invoke(|c, ctx| c.on_target(ctx, 0, &t));
+        self.h.port(ArmDriver::on_target, 0, &t);
     }
 
     /// Runs `n` cycles re-sending the target `q` after each (as the controller does).
@@ -171,8 +172,8 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
     // Disabled: it holds the measured position.
     assert_eq!(last_command(&r.h).expect("a command").q, Q0);
     // Telemetry: joints and tip.
-    assert_eq!(r.h.tlm_as::<[f64; 7]>("Q"), Q0);
-    let pose = r.h.tlm_as::<kernel::Pose>("TipPose");
+    assert_eq!(r.h.tlm_last(ArmDriverTlm::Q), Q0);
+    let pose = r.h.tlm_last(ArmDriverTlm::TipPose);
     let p = [pose.p.x, pose.p.y, pose.p.z];
     for (got, want) in p.iter().zip(tip.p.iter()) {
         assert!((got - want).abs() < 1e-12, "tip position {p:?}");
@@ -189,9 +190,9 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
         (q.to_rotation_matrix().into_inner() - tip.r).norm() < 1e-12,
         "the quaternion is the tip's orientation"
     );
-    assert_eq!(r.h.tlm("Enabled"), Some(Value::Bool(false)));
-    assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(false)));
-    assert_eq!(r.h.tlm("Mode"), Some(Value::U8(Mode::Disabled as u8)));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Enabled), Some(false));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Faulted), Some(false));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Mode), Some(Mode::Disabled as u8));
 }
 
 #[test]
@@ -202,7 +203,7 @@ fn schedule_sends_only_the_states_and_actuate_only_the_command() {
     let out = r.h.take_sent();
     assert_eq!(out.len(), N_STATE_PORTS);
     assert!(out.iter().all(|o| matches!(o, ArmDriverOut::State(..))));
-    r.h.invoke(|c, ctx| c.actuate(ctx));
+    r.h.phase(ArmDriver::actuate);
     let out = r.h.take_sent();
     assert_eq!(out.len(), 1);
     assert!(matches!(out[0], ArmDriverOut::Command(0, _)));
@@ -219,7 +220,7 @@ fn a_target_given_between_the_halves_is_commanded_in_the_same_cycle() {
     r.h.schedule();
     r.h.clear_history();
     r.target(q, [0.0; N_JOINTS]);
-    r.h.invoke(|c, ctx| c.actuate(ctx));
+    r.h.phase(ArmDriver::actuate);
     assert_eq!(last_command(&r.h).expect("a command").q, q);
     // And the state of the next cycle reports it as the command the hardware applies.
     r.feed(q);
@@ -243,7 +244,7 @@ fn without_feedback_no_command_goes_out_and_the_state_is_invalid() {
 #[test]
 fn enabled_driver_forwards_a_reachable_target_with_its_feed_forward() {
     let mut r = Rig::enabled();
-    r.h.assert_no_event("Fault");
+    kernel::assert_no_event!(r.h, ArmDriverEvent::Fault { .. });
     let mut q = Q0;
     q[0] += 0.0005; // within one cycle's step at 1 rad/s
     let qd = [0.1, 0.0, 0.0, 0.0, 0.0, 0.0, -0.2];
@@ -267,12 +268,12 @@ fn enable_emits_an_event_and_holds_where_commanded() {
     far[0] += 0.2;
     r.target(far, [0.0; N_JOINTS]);
     assert_eq!(r.h.command(ArmDriverCmd::Enable {}), Some(CmdStatus::Ok));
-    r.h.assert_event("Enabled");
+    kernel::assert_event!(r.h, ArmDriverEvent::Enabled { .. });
     // A target sent before ENABLE is dropped: the arm holds until a new one comes.
     let c = r.cycle().expect("a command");
     assert_eq!(c.q, Q0);
-    assert_eq!(r.h.tlm("Enabled"), Some(Value::Bool(true)));
-    assert_eq!(r.h.tlm("Mode"), Some(Value::U8(Mode::Enabled as u8)));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Enabled), Some(true));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Mode), Some(Mode::Enabled as u8));
 }
 
 #[test]
@@ -313,19 +314,27 @@ fn a_target_beyond_a_soft_limit_is_clamped_with_one_joint_limit_event() {
     let last = cmds.last().unwrap();
     assert!((last.q[1] - upper).abs() < 1e-12, "held at the soft limit");
     assert!(cmds.iter().all(|c| c.q[1] <= upper + 1e-12));
-    let ev = r.h.events_named("JointLimit");
-    assert_eq!(ev.len(), 1, "one event while it stays clamped");
-    assert_eq!(ev[0].args[0], Value::U8(2));
-    assert_eq!(ev[0].args[1], Value::F64(2.5));
-    assert_eq!(r.h.tlm("LimitHits"), Some(Value::U32(1)));
+    assert_eq!(
+        kernel::count_events!(r.h, ArmDriverEvent::JointLimit { .. }),
+        1,
+        "one event while it stays clamped"
+    );
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::JointLimit { .. }),
+        ArmDriverEvent::JointLimit { joint: 2, q: 2.5 }
+    );
+    assert_eq!(r.h.tlm(ArmDriverTlm::LimitHits), Some(1));
     // Back inside, then out again: a second event.
     r.track(Q0, 5);
     t[1] = -2.4;
     r.track(t, 5);
-    assert_eq!(r.h.events_named("JointLimit").len(), 2);
-    assert_eq!(r.h.tlm("LimitHits"), Some(Value::U32(2)));
+    assert_eq!(
+        kernel::count_events!(r.h, ArmDriverEvent::JointLimit { .. }),
+        2
+    );
+    assert_eq!(r.h.tlm(ArmDriverTlm::LimitHits), Some(2));
     assert!(
-        r.h.events_named("Fault").is_empty(),
+        kernel::count_events!(r.h, ArmDriverEvent::Fault { .. }) == 0,
         "a limit is not a fault"
     );
 }
@@ -368,8 +377,12 @@ fn nan_feedback_faults_and_holds_the_last_good_position_until_enable() {
     bad[2] = f64::NAN;
     r.feed(bad);
     r.step();
-    let e = r.h.assert_event("Fault");
-    assert_eq!(e.args[0], Value::U8(FaultReason::FeedbackNotFinite as u8));
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::Fault { .. }),
+        ArmDriverEvent::Fault {
+            reason: FaultReason::FeedbackNotFinite as u8
+        }
+    );
     assert_eq!(r.h.comp.fault(), Some(FaultReason::FeedbackNotFinite));
     let c = last_command(&r.h).expect("still commanding");
     assert_eq!(c.q, good, "holds the last good position");
@@ -377,8 +390,8 @@ fn nan_feedback_faults_and_holds_the_last_good_position_until_enable() {
     let s = last_state(&r.h);
     assert!(!s.valid && !s.enabled);
     assert_eq!(s.q, good, "the state keeps the last good joints");
-    assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(true)));
-    assert_eq!(r.h.tlm("FaultCount"), Some(Value::U32(1)));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Faulted), Some(true));
+    assert_eq!(r.h.tlm(ArmDriverTlm::FaultCount), Some(1));
     // ENABLE is refused while the data are bad.
     assert_eq!(
         r.h.command(ArmDriverCmd::Enable {}),
@@ -395,14 +408,18 @@ fn nan_feedback_faults_and_holds_the_last_good_position_until_enable() {
     );
     assert_eq!(states(&r.h).len() % 3, 0);
     assert!(!last_state(&r.h).valid);
-    assert_eq!(r.h.events_named("Fault").len(), 1, "one event per fault");
+    assert_eq!(
+        kernel::count_events!(r.h, ArmDriverEvent::Fault { .. }),
+        1,
+        "one event per fault"
+    );
     // ENABLE clears the fault; tracking resumes from the hold.
     assert_eq!(r.h.command(ArmDriverCmd::Enable {}), Some(CmdStatus::Ok));
-    r.h.assert_event("Enabled");
+    kernel::assert_event!(r.h, ArmDriverEvent::Enabled { .. });
     let cmds = r.track(far, 5);
     assert!(cmds.last().unwrap().q[0] > good[0]);
     assert!(last_state(&r.h).valid);
-    assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(false)));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Faulted), Some(false));
 }
 
 #[test]
@@ -414,9 +431,9 @@ fn infinite_velocity_feedback_is_a_fault_too() {
         qd: [0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0, 0.0],
         seq: r.seq,
     };
-    r.h.invoke(|c, ctx| c.on_feedback(ctx, 0, &fb));
+    r.h.port(ArmDriver::on_feedback, 0, &fb);
     r.step();
-    r.h.assert_event("Fault");
+    kernel::assert_event!(r.h, ArmDriverEvent::Fault { .. });
     assert_eq!(r.h.comp.fault(), Some(FaultReason::FeedbackNotFinite));
 }
 
@@ -432,12 +449,16 @@ fn stale_feedback_trips_the_watchdog_after_stale_cycles() {
     for _ in 0..4 {
         r.step();
     }
-    r.h.assert_no_event("Fault");
+    kernel::assert_no_event!(r.h, ArmDriverEvent::Fault { .. });
     assert!(last_state(&r.h).valid, "4 repeats are tolerated");
-    assert_eq!(r.h.tlm("StaleCount"), Some(Value::U32(4)));
+    assert_eq!(r.h.tlm(ArmDriverTlm::StaleCount), Some(4));
     r.step();
-    let e = r.h.assert_event("Fault");
-    assert_eq!(e.args[0], Value::U8(FaultReason::FeedbackStale as u8));
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::Fault { .. }),
+        ArmDriverEvent::Fault {
+            reason: FaultReason::FeedbackStale as u8
+        }
+    );
     assert!(!last_state(&r.h).valid);
     assert_eq!(last_command(&r.h).unwrap().q, held);
     assert_eq!(
@@ -456,13 +477,13 @@ fn stale_feedback_trips_the_watchdog_after_stale_cycles() {
 #[test]
 fn the_watchdog_length_is_a_parameter() {
     let mut r = Rig::enabled();
-    assert_eq!(r.h.set_param("StaleCycles", Value::U32(2)), CmdStatus::Ok);
+    assert_eq!(r.h.set_param(ArmDriverParam::StaleCycles(2)), CmdStatus::Ok);
     r.step();
-    r.h.assert_no_event("Fault");
+    kernel::assert_no_event!(r.h, ArmDriverEvent::Fault { .. });
     r.step();
-    r.h.assert_event("Fault");
+    kernel::assert_event!(r.h, ArmDriverEvent::Fault { .. });
     assert_eq!(
-        r.h.set_param("StaleCycles", Value::U32(0)),
+        r.h.set_param(ArmDriverParam::StaleCycles(0)),
         CmdStatus::ValidationError
     );
 }
@@ -474,8 +495,12 @@ fn a_nan_target_faults_and_holds() {
     t[4] = f64::NAN;
     r.target(t, [0.0; N_JOINTS]);
     let c = r.cycle().expect("a command");
-    let e = r.h.assert_event("Fault");
-    assert_eq!(e.args[0], Value::U8(FaultReason::TargetNotFinite as u8));
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::Fault { .. }),
+        ArmDriverEvent::Fault {
+            reason: FaultReason::TargetNotFinite as u8
+        }
+    );
     assert_eq!(c.q, Q0, "holds");
     assert!(c.qd.iter().all(|v| *v == 0.0));
     // Good targets are ignored until ENABLE.
@@ -515,7 +540,7 @@ fn disabled_holds_the_position_measured_when_disabling_and_ignores_targets() {
     r.feed(measured);
     r.step();
     assert_eq!(r.h.command(ArmDriverCmd::Disable {}), Some(CmdStatus::Ok));
-    r.h.assert_event("Disabled");
+    kernel::assert_event!(r.h, ArmDriverEvent::Disabled { .. });
     r.q = measured;
     let cmds = r.track(t, 10);
     assert_eq!(
@@ -525,13 +550,13 @@ fn disabled_holds_the_position_measured_when_disabling_and_ignores_targets() {
     );
     let s = last_state(&r.h);
     assert!(s.valid && !s.enabled);
-    assert_eq!(r.h.tlm("Enabled"), Some(Value::Bool(false)));
+    assert_eq!(r.h.tlm(ArmDriverTlm::Enabled), Some(false));
     // A NaN target while disabled is ignored (targets are not used).
     let mut bad = t;
     bad[0] = f64::NAN;
     r.target(bad, [0.0; N_JOINTS]);
     r.cycle();
-    r.h.assert_no_event("Fault");
+    kernel::assert_no_event!(r.h, ArmDriverEvent::Fault { .. });
 }
 
 // ---------------------------------------------------------------------------------------
@@ -551,7 +576,7 @@ fn home_pends_then_answers_ok_at_the_home_pose() {
         None,
         "pending"
     );
-    r.h.assert_event("HomeStarted");
+    kernel::assert_event!(r.h, ArmDriverEvent::HomeStarted { .. });
     assert_eq!(r.h.comp.mode(), Mode::Homing);
     let dist = max_abs_diff(&home, &Q0);
     let expect_cycles = (dist / (0.5 * CYCLE_S)).ceil() as usize;
@@ -574,7 +599,7 @@ fn home_pends_then_answers_ok_at_the_home_pose() {
         assert!(n < 100_000);
     }
     assert_eq!(status_of_last_response(&r.h), CmdStatus::Ok);
-    r.h.assert_event("HomeDone");
+    kernel::assert_event!(r.h, ArmDriverEvent::HomeDone { .. });
     assert_eq!(r.q, home);
     assert!(
         (n as i64 - expect_cycles as i64).abs() <= 1,
@@ -599,8 +624,10 @@ fn home_interrupted_by_disable_answers_execution_error() {
     assert_eq!(rs.len(), 2);
     assert_eq!(rs[0].status, CmdStatus::ExecutionError, "the HOME");
     assert_eq!(rs[1].status, CmdStatus::Ok, "the DISABLE");
-    let e = r.h.assert_event("HomeAborted");
-    assert_eq!(e.args[0], Value::U8(1));
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::HomeAborted { .. }),
+        ArmDriverEvent::HomeAborted { reason: 1 }
+    );
     for _ in 0..3 {
         r.cycle();
     }
@@ -618,9 +645,11 @@ fn home_interrupted_by_a_fault_answers_execution_error() {
     bad[0] = f64::NAN;
     r.feed(bad);
     r.step();
-    r.h.assert_event("Fault");
-    let e = r.h.assert_event("HomeAborted");
-    assert_eq!(e.args[0], Value::U8(2));
+    kernel::assert_event!(r.h, ArmDriverEvent::Fault { .. });
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::HomeAborted { .. }),
+        ArmDriverEvent::HomeAborted { reason: 2 }
+    );
     assert_eq!(status_of_last_response(&r.h), CmdStatus::ExecutionError);
     assert_ne!(r.h.comp.mode(), Mode::Homing);
 }
@@ -628,7 +657,10 @@ fn home_interrupted_by_a_fault_answers_execution_error() {
 #[test]
 fn home_times_out_when_the_arm_does_not_get_there() {
     let mut r = Rig::enabled();
-    assert_eq!(r.h.set_param("HomeSettleS", Value::F64(0.1)), CmdStatus::Ok);
+    assert_eq!(
+        r.h.set_param(ArmDriverParam::HomeSettleS(0.1)),
+        CmdStatus::Ok
+    );
     r.h.clear_history();
     assert_eq!(r.h.command(ArmDriverCmd::Home { speed_rad_s: 1.0 }), None);
     // The arm is stuck at Q0 (the feedback never moves).
@@ -641,8 +673,10 @@ fn home_times_out_when_the_arm_does_not_get_there() {
         assert!(n < 20_000);
     }
     assert_eq!(status_of_last_response(&r.h), CmdStatus::ExecutionError);
-    let e = r.h.assert_event("HomeAborted");
-    assert_eq!(e.args[0], Value::U8(3));
+    assert_eq!(
+        kernel::assert_event!(r.h, ArmDriverEvent::HomeAborted { .. }),
+        ArmDriverEvent::HomeAborted { reason: 3 }
+    );
     let dist = max_abs_diff(&r.h.comp.home_pose(), &Q0);
     let expect = ((dist / 1.0 + 0.1) / CYCLE_S).ceil() as i64;
     assert!((n as i64 - expect).abs() <= 2, "{n} vs {expect}");
@@ -675,27 +709,23 @@ fn home_checks_its_speed_and_the_drive_state() {
 #[test]
 fn the_limit_parameters_validate_and_apply() {
     let mut r = Rig::enabled();
-    for (name, v) in [
-        ("MarginRad", f64::NAN),
-        ("MaxSpeedRadS", f64::NAN),
-        ("MarginRad", -0.01),
-        ("MarginRad", 1.01),
-        ("MaxSpeedRadS", 0.005),
-        ("MaxSpeedRadS", 4.1),
+    for p in [
+        ArmDriverParam::MarginRad(f64::NAN),
+        ArmDriverParam::MaxSpeedRadS(f64::NAN),
+        ArmDriverParam::MarginRad(-0.01),
+        ArmDriverParam::MarginRad(1.01),
+        ArmDriverParam::MaxSpeedRadS(0.005),
+        ArmDriverParam::MaxSpeedRadS(4.1),
     ] {
-        assert_eq!(
-            r.h.set_param(name, Value::F64(v)),
-            CmdStatus::ValidationError,
-            "{name} {v}"
-        );
+        assert_eq!(r.h.set_param(p), CmdStatus::ValidationError, "{p:?}");
     }
     assert_eq!(r.h.comp.limits(), (0.05, 1.0), "unchanged");
-    assert_eq!(r.h.set_param("MarginRad", Value::F64(0.2)), CmdStatus::Ok);
+    assert_eq!(r.h.set_param(ArmDriverParam::MarginRad(0.2)), CmdStatus::Ok);
     assert_eq!(
-        r.h.set_param("MaxSpeedRadS", Value::F64(0.25)),
+        r.h.set_param(ArmDriverParam::MaxSpeedRadS(0.25)),
         CmdStatus::Ok
     );
-    r.h.assert_event("LimitsSet");
+    kernel::assert_event!(r.h, ArmDriverEvent::LimitsSet { .. });
     let m = WamModel::nominal();
     assert_eq!(
         r.h.comp.soft_limits(1),
@@ -717,14 +747,14 @@ fn the_limit_parameters_validate_and_apply() {
 fn parameters_are_range_checked_and_applied() {
     let mut r = Rig::enabled();
     assert_eq!(
-        r.h.set_param("MaxSpeedRadS", Value::F64(5.0)),
+        r.h.set_param(ArmDriverParam::MaxSpeedRadS(5.0)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        r.h.set_param("MaxSpeedRadS", Value::F64(2.0)),
+        r.h.set_param(ArmDriverParam::MaxSpeedRadS(2.0)),
         CmdStatus::Ok
     );
-    assert_eq!(r.h.set_param("MarginRad", Value::F64(0.1)), CmdStatus::Ok);
+    assert_eq!(r.h.set_param(ArmDriverParam::MarginRad(0.1)), CmdStatus::Ok);
     assert_eq!(r.h.comp.limits(), (0.1, 2.0));
     let mut far = Q0;
     far[2] += 0.1;
@@ -744,11 +774,11 @@ fn the_command_ranges_match_the_parameter_ranges() {
 fn auto_enable_enables_on_the_first_good_feedback() {
     let mut r = Rig::with(ArmDriver::new(WamModel::nominal()).with_auto_enable(true));
     r.step();
-    r.h.assert_no_event("Enabled");
+    kernel::assert_no_event!(r.h, ArmDriverEvent::Enabled { .. });
     let mut t = Q0;
     t[0] += 0.0005;
     r.cycle();
-    r.h.assert_event("Enabled");
+    kernel::assert_event!(r.h, ArmDriverEvent::Enabled { .. });
     r.target(t, [0.0; N_JOINTS]);
     assert_eq!(r.cycle().unwrap().q, t);
 }

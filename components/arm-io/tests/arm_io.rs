@@ -4,8 +4,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use arm_io::{ArmIo, ArmIoOut};
-use kernel::Value;
+use arm_io::{ArmIo, ArmIoEvent, ArmIoOut, ArmIoTlm};
 use kernel::harness::Harness;
 use wam::{ArmHardware, FtCounts, JointCmd, JointFeedback, Refusal};
 
@@ -70,7 +69,7 @@ fn each_cycle_applies_the_latest_command_then_sends_feedback_and_counts() {
         q: [0.2; 7],
         qd: [0.5; 7],
     };
-    h.invoke(|io, ctx| io.on_joint_cmd(ctx, 0, &c));
+    h.port(ArmIo::on_joint_cmd, 0, &c);
     // Stored only: nothing applied, nothing sent yet.
     assert!(h.comp.hardware().applied.is_empty());
     assert!(h.sent().is_empty());
@@ -80,7 +79,7 @@ fn each_cycle_applies_the_latest_command_then_sends_feedback_and_counts() {
     assert_eq!(out.len(), 2);
     assert!(matches!(out[0], ArmIoOut::Feedback(0, fb) if fb.q == [0.2; 7] && fb.seq == 1));
     assert!(matches!(out[1], ArmIoOut::Ft(0, ft) if ft.seq == 1 && ft.counts == [1.0; 6]));
-    h.assert_no_event("CommandRefused");
+    kernel::assert_no_event!(h, ArmIoEvent::CommandRefused { .. });
 }
 
 #[test]
@@ -88,11 +87,11 @@ fn a_refused_command_is_counted_with_an_event() {
     let mut h = harness();
     let mut q = [0.2; 7];
     q[3] = f64::NAN;
-    h.invoke(|io, ctx| io.on_joint_cmd(ctx, 0, &JointCmd { q, qd: [0.0; 7] }));
+    h.port(ArmIo::on_joint_cmd, 0, &JointCmd { q, qd: [0.0; 7] });
     h.schedule();
-    h.assert_event("CommandRefused");
+    kernel::assert_event!(h, ArmIoEvent::CommandRefused { .. });
     assert_eq!(h.comp.refused(), 1);
-    assert_eq!(h.tlm("Refused"), Some(Value::U32(1)));
+    assert_eq!(h.tlm(ArmIoTlm::Refused), Some(1));
     // The feedback still goes out (the hardware held its position).
     assert!(
         h.sent()

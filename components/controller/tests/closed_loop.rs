@@ -5,6 +5,7 @@
 //! The normal force must settle near the set-point on the blanket and track a sinusoidal profile.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use controller::defs::{ControllerEvent, ControllerParam, ControllerTlm};
 use controller::model::WamModel;
 use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
 use kernel::CmdStatus;
@@ -120,7 +121,7 @@ struct Run {
     max_abs_err: f64,
     final_mode: Mode,
     cut_m: f64,
-    bad_events: Vec<&'static str>,
+    bad_events: Vec<String>,
     max_ik_err: f64,
     final_alpha_deg: f64,
     max_abs_alpha_last_5s_deg: f64,
@@ -150,6 +151,14 @@ fn run(
     )
 }
 
+/// A change from the defaults for one run: a controller parameter, or the test adapter's
+/// low-pass.
+#[derive(Clone, Copy, Debug)]
+enum Setting {
+    Param(ControllerParam),
+    AdapterCutoffHz(f64),
+}
+
 /// A correction source for [`run_with`]: (time, truth) -> the correction to feed, if any.
 type CorrFn<'a> = &'a dyn Fn(f64, &sim::Truth) -> Option<Correction>;
 
@@ -162,24 +171,24 @@ fn run_with(
     speed: f64,
     profile: Option<(f64, f64, f64)>,
     motion: impl Fn(f64) -> MotionSetpoint,
-    params: &[(&str, f64)],
+    params: &[Setting],
     corr: CorrFn<'_>,
 ) -> Run {
     let mut sim = Sim::new(sc).unwrap();
-    // "adapter.cutoff_hz" sets the test adapter's low-pass; every other name is a parameter.
     let cutoff = params
         .iter()
-        .find(|(n, _)| *n == "adapter.cutoff_hz")
-        .map_or(100.0, |p| p.1);
+        .find_map(|p| match p {
+            Setting::AdapterCutoffHz(hz) => Some(*hz),
+            Setting::Param(_) => None,
+        })
+        .unwrap_or(100.0);
     let mut ad = Adapter::new(&sim, sc.sensor.tip_m, cutoff);
     let mut h = Harness::new(HybridController::new(*sim.nominal_model()));
     h.load_defaults();
-    for (name, v) in params.iter().filter(|(n, _)| !n.starts_with("adapter.")) {
-        assert_eq!(
-            h.set_param(name, kernel::Value::F64(*v)),
-            CmdStatus::Ok,
-            "{name}"
-        );
+    for p in params {
+        if let Setting::Param(p) = p {
+            assert_eq!(h.set_param(*p), CmdStatus::Ok, "{p:?}");
+        }
     }
     let mut cmd = JointCommand {
         q: *sim.start_q(),
@@ -199,13 +208,11 @@ fn run_with(
         let tr = sim.truth();
         let m = motion(t);
         h.set_time_s(t);
-        h.invoke(|c, ctx| {
-            c.on_arm_state(ctx, 0, &arm);
-            c.on_wrench(ctx, 0, &wrench);
-            c.on_motion(ctx, 0, &m);
-        });
+        h.port(HybridController::on_arm_state, 0, &arm);
+        h.port(HybridController::on_wrench, 0, &wrench);
+        h.port(HybridController::on_motion, 0, &m);
         if let Some(cr) = corr(t, &tr) {
-            h.invoke(|c, ctx| c.on_correction(ctx, 0, &cr));
+            h.port(HybridController::on_correction, 0, &cr);
         }
         if k == (START_S * 1000.0) as u64 {
             if let Some((mean, amp, period)) = profile {
@@ -227,19 +234,24 @@ fn run_with(
             );
         }
         h.schedule();
-        for name in [
-            "ForceLimit",
-            "ContactLost",
-            "DigIn",
-            "ArmStateInvalid",
-            "WrenchInvalid",
-            "SolverFailure",
-            "TargetClamped",
-            "PoseLimited",
-            "ApproachFailed",
-        ] {
-            if !h.events_named(name).is_empty() && !bad.contains(&name) {
-                bad.push(name);
+        for e in h.emitted() {
+            use ControllerEvent as E;
+            if matches!(
+                e,
+                E::ForceLimit { .. }
+                    | E::ContactLost { .. }
+                    | E::DigIn { .. }
+                    | E::ArmStateInvalid { .. }
+                    | E::WrenchInvalid { .. }
+                    | E::SolverFailure { .. }
+                    | E::TargetClamped { .. }
+                    | E::PoseLimited { .. }
+                    | E::ApproachFailed { .. }
+            ) {
+                let name = h.event_name(&e);
+                if !bad.contains(&name) {
+                    bad.push(name);
+                }
             }
         }
         let sent = h.take_sent();
@@ -258,14 +270,14 @@ fn run_with(
             max_alpha_late = max_alpha_late.max(tr.alpha_deg.abs());
         }
         if t >= settle_s {
-            let fd = h.tlm_f64("DesiredForce");
+            let fd = h.tlm_last(ControllerTlm::DesiredForce);
             let e_t = tr.normal_force_n - fd;
             let e_m = wrench.f.z - fd;
             se_t += e_t * e_t;
             se_m += e_m * e_m;
             max_abs = max_abs.max(e_t.abs());
             n += 1;
-            max_ik = max_ik.max(h.tlm_f64("IkError"));
+            max_ik = max_ik.max(h.tlm_last(ControllerTlm::IkError));
         }
         h.clear_history();
     }
@@ -457,10 +469,10 @@ fn gain_survey() {
         ] {
             for ff in [0.0, 12400.0] {
                 let p = [
-                    ("ForceKp", kp),
-                    ("ForceKi", ki),
-                    ("IntegralLimit", lim),
-                    ("FfStiffness", ff),
+                    Setting::Param(ControllerParam::ForceKp(kp)),
+                    Setting::Param(ControllerParam::ForceKi(ki)),
+                    Setting::Param(ControllerParam::IntegralLimit(lim)),
+                    Setting::Param(ControllerParam::FfStiffness(ff)),
                 ];
                 let c = run_with(
                     &sc,
@@ -506,7 +518,7 @@ fn pressing_through_a_thin_blanket_is_a_dig_in_and_the_cutter_retracts() {
     let r = run(&sc, 6.0, 1.0, 0.01, Some((12.0, 0.0, 4.0)), no_motion);
     println!("thin blanket, 12 N: {r:?}");
     assert!(
-        r.bad_events.contains(&"DigIn"),
+        r.bad_events.iter().any(|n| n == "DIG_IN"),
         "the stiffness check: {r:?}"
     );
     assert_eq!(r.final_mode, Mode::Hold, "retracted, then held: {r:?}");
@@ -563,7 +575,7 @@ fn two_runs_give_bit_identical_targets() {
 fn cutoff_survey() {
     let sc = sweep_10();
     for hz in [500.0, 125.0, 100.0, 31.25, 15.0, 7.8] {
-        let p = [("adapter.cutoff_hz", hz)];
+        let p = [Setting::AdapterCutoffHz(hz)];
         let c = run_with(
             &sc,
             sc.run.duration_s,

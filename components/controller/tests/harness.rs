@@ -3,11 +3,10 @@
 //! and dig-in seen in the measurements; the joint targets are checked through FK of the target joints.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use controller::defs::Twist;
+use controller::defs::{ControllerEvent, ControllerParam, ControllerTlm};
 use controller::model::WamModel;
 use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
 use kernel::CmdStatus;
-use kernel::Value;
 use kernel::harness::Harness;
 use nalgebra::{Matrix3, Vector3};
 use wam::{ArmState, Correction, JointTarget, Joints, MotionSetpoint, Wrench};
@@ -52,12 +51,10 @@ impl Rig {
     fn tick(&mut self) {
         self.h.advance_us(1000);
         let (a, w, m, c) = (self.arm, self.wrench, self.motion, self.corr);
-        self.h.invoke(|ctl, ctx| {
-            ctl.on_arm_state(ctx, 0, &a);
-            ctl.on_wrench(ctx, 0, &w);
-            ctl.on_motion(ctx, 0, &m);
-            ctl.on_correction(ctx, 0, &c);
-        });
+        self.h.port(HybridController::on_arm_state, 0, &a);
+        self.h.port(HybridController::on_wrench, 0, &w);
+        self.h.port(HybridController::on_motion, 0, &m);
+        self.h.port(HybridController::on_correction, 0, &c);
         self.h.schedule();
     }
 
@@ -111,11 +108,11 @@ impl Rig {
     /// The (from, to, cause) of every MODE_CHANGED event so far.
     fn mode_changes(&self) -> Vec<(u8, u8, u8)> {
         self.h
-            .events_named("ModeChanged")
+            .emitted()
             .iter()
-            .map(|e| {
-                let a = |i: usize| e.args[i].as_f64() as u8;
-                (a(0), a(1), a(2))
+            .filter_map(|e| match *e {
+                ControllerEvent::ModeChanged { from, to, cause } => Some((from, to, cause)),
+                _ => None,
             })
             .collect()
     }
@@ -157,8 +154,8 @@ fn force_below_desired_moves_the_tip_along_minus_z_c() {
         d.x.abs() < 1e-5 && d.y.abs() < 1e-5,
         "only along z_c: {d:?}"
     );
-    assert!(r.h.tlm_as::<Twist>("Twist").v.z < 0.0);
-    assert_eq!(r.h.tlm_f64("ForceError"), 2.0);
+    assert!(r.h.tlm_last(ControllerTlm::Twist).v.z < 0.0);
+    assert_eq!(r.h.tlm_last(ControllerTlm::ForceError), 2.0);
 }
 
 #[test]
@@ -184,14 +181,14 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     // 0.5 N of error for 2 s would integrate 1 N s (40 mm/s at ki = 0.04); the clamp holds the
     // integral's share of v_z at 8 mm/s, plus 1.5 mm/s from kp = 0.003.
     assert!(
-        (r.h.tlm_f64("IntegralTerm") + 0.008).abs() < 1e-12,
+        (r.h.tlm_last(ControllerTlm::IntegralTerm) + 0.008).abs() < 1e-12,
         "{}",
-        r.h.tlm_f64("IntegralTerm")
+        r.h.tlm_last(ControllerTlm::IntegralTerm)
     );
     assert!(
-        (r.h.tlm_as::<Twist>("Twist").v.z + 0.0095).abs() < 1e-9,
+        (r.h.tlm_last(ControllerTlm::Twist).v.z + 0.0095).abs() < 1e-9,
         "{}",
-        r.h.tlm_as::<Twist>("Twist").v.z
+        r.h.tlm_last(ControllerTlm::Twist).v.z
     );
     // 1 N of error: kp e + the integral would pass the 10 mm/s limit; the integral stops
     // growing where the output saturates (7 mm/s), below its clamp.
@@ -199,10 +196,10 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     r.cutting(0.0);
     r.wrench = wrench(0.0, 4.0);
     r.run(2000);
-    let it = r.h.tlm_f64("IntegralTerm");
+    let it = r.h.tlm_last(ControllerTlm::IntegralTerm);
     assert!(it > -0.0071 && it < -0.0069, "{it}");
     assert!(
-        (r.h.tlm_as::<Twist>("Twist").v.z + 0.01).abs() < 1e-4,
+        (r.h.tlm_last(ControllerTlm::Twist).v.z + 0.01).abs() < 1e-4,
         "at the limit, within one step"
     );
     // A large error saturates v_z by the P term alone: the integral does not grow at all.
@@ -215,7 +212,7 @@ fn the_integral_term_saturates_and_does_not_wind_up_at_the_speed_limit() {
     r.wrench = wrench(0.0, 2.0);
     r.run(500);
     assert_eq!(
-        r.h.tlm_as::<Twist>("Twist").v.z,
+        r.h.tlm_last(ControllerTlm::Twist).v.z,
         -0.01,
         "at the normal speed limit"
     );
@@ -241,7 +238,7 @@ fn operator_vx_moves_the_tip_along_x_c() {
     // An inactive stream does not move the tip.
     r.motion.active = false;
     r.run(10);
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.x, 0.0);
 }
 
 #[test]
@@ -257,11 +254,11 @@ fn start_cut_speed_overrides_the_operator_and_the_cut_stops_at_its_length() {
         Some(CmdStatus::Ok)
     );
     r.run(2);
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.02);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.x, 0.02);
     r.run(600);
     assert_eq!(r.mode(), Mode::Hold);
-    let e = r.h.assert_event("CutComplete");
-    assert!((e.args[0].as_f64() - 0.01).abs() < 1e-9);
+    let d = kernel::assert_event!(r.h, ControllerEvent::CutComplete { distance_m } => distance_m);
+    assert!((d - 0.01).abs() < 1e-9);
     assert_eq!(r.mode_changes().last(), Some(&(3, 1, 2)));
 }
 
@@ -277,27 +274,27 @@ fn the_fixture_lets_the_operator_move_inside_the_band_and_pulls_back_outside() {
         active: true,
     };
     r.run(100);
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.y, 0.004);
-    assert!((r.h.tlm_f64("LateralError") - 0.0004).abs() < 1e-5);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.y, 0.004);
+    assert!((r.h.tlm_last(ControllerTlm::LateralError) - 0.0004).abs() < 1e-5);
     // Pushing on for 2 s: held at the band's edge.
     r.run(2000);
-    let lat = r.h.tlm_f64("LateralError");
+    let lat = r.h.tlm_last(ControllerTlm::LateralError);
     assert!(lat > 0.0019 && lat < 0.0021, "held at the band: {lat}");
     // The band shrinks to 0.5 mm: the spring pulls the tip back, against no operator motion.
     r.motion.vy = 0.0;
     assert_eq!(
-        r.h.set_param("FixtureHalfWidth", Value::F64(0.0005)),
+        r.h.set_param(ControllerParam::FixtureHalfWidth(0.0005)),
         CmdStatus::Ok
     );
-    r.h.assert_event("FixtureSet");
+    kernel::assert_event!(r.h, ControllerEvent::FixtureSet { .. });
     r.tick();
     assert!(
-        r.h.tlm_as::<Twist>("Twist").v.y < -0.005,
+        r.h.tlm_last(ControllerTlm::Twist).v.y < -0.005,
         "pulled back: {}",
-        r.h.tlm_as::<Twist>("Twist").v.y
+        r.h.tlm_last(ControllerTlm::Twist).v.y
     );
     r.run(2000);
-    let lat = r.h.tlm_f64("LateralError");
+    let lat = r.h.tlm_last(ControllerTlm::LateralError);
     assert!((lat - 0.0005).abs() < 1e-5, "back at the new band: {lat}");
     assert!(r.tip_moved().y < 0.0006);
 }
@@ -316,7 +313,7 @@ fn a_correction_rate_rotates_the_commanded_orientation_about_y_c_at_that_rate() 
     // 1 s at 0.01 rad/s; the target joints lag the commanded pose by about 1/30 s.
     assert!((rot.y - 0.01).abs() < 0.0005, "{rot:?}");
     assert!(rot.x.abs() < 1e-6 && rot.z.abs() < 1e-6, "{rot:?}");
-    assert_eq!(r.h.tlm_f64("CorrWy"), 0.01);
+    assert_eq!(r.h.tlm_last(ControllerTlm::CorrWy), 0.01);
     // The tip stays where it was: the rotation is about the cutter tip.
     assert!(r.tip_moved().norm() < 1e-5, "{:?}", r.tip_moved());
     // About x_c too, when the correction gives it.
@@ -333,7 +330,7 @@ fn a_correction_rate_rotates_the_commanded_orientation_about_y_c_at_that_rate() 
     let before = r.tip_rotated();
     r.run(1000);
     assert!((r.tip_rotated() - before).norm() < 1e-5);
-    assert_eq!(r.h.tlm_f64("CorrWx"), 0.0);
+    assert_eq!(r.h.tlm_last(ControllerTlm::CorrWx), 0.0);
 }
 
 #[test]
@@ -358,19 +355,23 @@ fn force_over_the_limit_stops_and_retracts_then_holds() {
     r.wrench = wrench(0.0, 25.0);
     r.tick();
     assert_eq!(r.mode(), Mode::Retract);
-    let e = r.h.assert_event("ForceLimit");
-    assert_eq!(e.args[0].as_f64(), 25.0);
+    let f = kernel::assert_event!(r.h, ControllerEvent::ForceLimit { force_n, .. } => force_n);
+    assert_eq!(f, 25.0);
     assert_eq!(r.mode_changes().last(), Some(&(3, 4, 4)));
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0, "motion stopped");
+    assert_eq!(
+        r.h.tlm_last(ControllerTlm::Twist).v.x,
+        0.0,
+        "motion stopped"
+    );
     assert!(
-        r.h.tlm_as::<Twist>("Twist").v.z > 0.0,
+        r.h.tlm_last(ControllerTlm::Twist).v.z > 0.0,
         "moving off along +z_c"
     );
     // 10 mm at 10 mm/s, then HOLD.
     r.wrench = wrench(0.0, 0.0);
     r.run(1005);
     assert_eq!(r.mode(), Mode::Hold);
-    r.h.assert_event("RetractDone");
+    kernel::assert_event!(r.h, ControllerEvent::RetractDone { .. });
     assert_eq!(r.mode_changes().last(), Some(&(4, 1, 3)));
     let d = r.tip_moved();
     assert!((d.z - 0.01).abs() < 5e-4, "{d:?}");
@@ -385,7 +386,7 @@ fn contact_lost_while_cutting_holds_after_the_loss_time() {
     assert_eq!(r.mode(), Mode::Cutting, "a short loss is tolerated");
     r.run(60);
     assert_eq!(r.mode(), Mode::Hold);
-    r.h.assert_event("ContactLost");
+    kernel::assert_event!(r.h, ControllerEvent::ContactLost { .. });
     assert_eq!(r.mode_changes().last(), Some(&(3, 1, 5)));
 }
 
@@ -402,7 +403,10 @@ fn a_dig_in_seen_in_the_tangential_force_retracts() {
     assert_eq!(r.mode(), Mode::Cutting, "must persist 50 ms");
     r.run(10);
     assert_eq!(r.mode(), Mode::Retract);
-    assert_eq!(r.h.assert_event("DigIn").args[0].as_f64(), 1.0);
+    assert_eq!(
+        kernel::assert_event!(r.h, ControllerEvent::DigIn { source, .. } => source),
+        1
+    );
     // Cutting -> retract, cause dig-in.
     assert_eq!(r.mode_changes().last(), Some(&(3, 4, 6)));
 }
@@ -419,7 +423,10 @@ fn a_stalled_tip_with_rising_normal_force_is_a_dig_in() {
     assert_eq!(r.mode(), Mode::Cutting);
     r.run(20);
     assert_eq!(r.mode(), Mode::Retract);
-    assert_eq!(r.h.assert_event("DigIn").args[0].as_f64(), 2.0);
+    assert_eq!(
+        kernel::assert_event!(r.h, ControllerEvent::DigIn { source, .. } => source),
+        2
+    );
     // A tip that moves as commanded is no stall, whatever the force.
     let mut r = Rig::new();
     r.cutting(0.01);
@@ -442,13 +449,13 @@ fn an_invalid_or_nan_arm_state_faults_freezes_the_target_and_needs_a_stop() {
     r.tick();
     let frozen = r.last_target();
     assert_eq!(r.mode(), Mode::Fault);
-    r.h.assert_event("ArmStateInvalid");
+    kernel::assert_event!(r.h, ControllerEvent::ArmStateInvalid { .. });
     assert_eq!(r.mode_changes().last(), Some(&(3, 5, 7)));
     r.run(10);
     assert_eq!(r.last_target().q, frozen.q, "target frozen");
     assert_eq!(r.last_target().qd, [0.0; 7]);
     assert_eq!(
-        r.h.events_named("ArmStateInvalid").len(),
+        kernel::count_events!(r.h, ControllerEvent::ArmStateInvalid { .. }),
         1,
         "one event per episode"
     );
@@ -485,7 +492,7 @@ fn an_invalid_or_nan_wrench_while_cutting_holds() {
     r.wrench.f.z = f64::NAN;
     r.tick();
     assert_eq!(r.mode(), Mode::Hold);
-    r.h.assert_event("WrenchInvalid");
+    kernel::assert_event!(r.h, ControllerEvent::WrenchInvalid { .. });
     assert_eq!(r.mode_changes().last(), Some(&(3, 1, 8)));
     assert!(r.last_target().q.iter().all(|v| v.is_finite()));
     // No cut can start on a bad wrench.
@@ -520,15 +527,18 @@ fn nan_motion_or_correction_is_ignored_with_an_event() {
     };
     r.run(100);
     assert_eq!(r.mode(), Mode::Cutting);
-    let ports: Vec<f64> =
-        r.h.events_named("InputInvalid")
+    let ports: Vec<u8> =
+        r.h.emitted()
             .iter()
-            .map(|e| e.args[0].as_f64())
+            .filter_map(|e| match *e {
+                ControllerEvent::InputInvalid { port } => Some(port),
+                _ => None,
+            })
             .collect();
-    assert!(ports.contains(&0.0) && ports.contains(&1.0));
+    assert!(ports.contains(&0) && ports.contains(&1));
     assert!(ports.len() <= 10, "throttled");
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.x, 0.0);
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").w.y, 0.0);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.x, 0.0);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).w.y, 0.0);
     assert!(r.last_target().q.iter().all(|v| v.is_finite()));
 }
 
@@ -621,7 +631,7 @@ fn commands_are_validated() {
         }),
         Some(CmdStatus::Ok)
     );
-    r.h.assert_event("ForceSet");
+    kernel::assert_event!(r.h, ControllerEvent::ForceSet { .. });
     assert_eq!(r.h.command(C::Stop {}), Some(CmdStatus::Ok));
     assert_eq!(
         r.h.command(C::StartCut {
@@ -647,14 +657,17 @@ fn commands_are_validated() {
     );
     // Bad parameter values are refused by the kernel's range check.
     assert_eq!(
-        r.h.set_param("ForceKp", Value::F64(f64::NAN)),
+        r.h.set_param(ControllerParam::ForceKp(f64::NAN)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        r.h.set_param("ForceLimit", Value::F64(0.0)),
+        r.h.set_param(ControllerParam::ForceLimit(0.0)),
         CmdStatus::ValidationError
     );
-    assert_eq!(r.h.set_param("ForceKp", Value::F64(0.003)), CmdStatus::Ok);
+    assert_eq!(
+        r.h.set_param(ControllerParam::ForceKp(0.003)),
+        CmdStatus::Ok
+    );
 }
 
 #[test]
@@ -671,11 +684,11 @@ fn a_sinusoidal_profile_drives_the_desired_force() {
     );
     r.run(1000);
     assert!(
-        (r.h.tlm_f64("DesiredForce") - 7.0).abs() < 1e-6,
+        (r.h.tlm_last(ControllerTlm::DesiredForce) - 7.0).abs() < 1e-6,
         "a quarter period later"
     );
     r.run(2000);
-    assert!((r.h.tlm_f64("DesiredForce") - 3.0).abs() < 1e-6);
+    assert!((r.h.tlm_last(ControllerTlm::DesiredForce) - 3.0).abs() < 1e-6);
 }
 
 #[test]
@@ -701,7 +714,7 @@ fn jog_moves_the_tip_in_the_cutter_frame_and_answers_when_done() {
         "{:?}",
         r.h.responses()
     );
-    r.h.assert_event("JogDone");
+    kernel::assert_event!(r.h, ControllerEvent::JogDone { .. });
     r.run(200);
     let d = r.tip_moved();
     assert!(
@@ -739,16 +752,16 @@ fn approach_moves_down_until_contact_or_gives_up() {
     );
     r.run(250);
     assert_eq!(r.mode(), Mode::Approach);
-    assert_eq!(r.h.tlm_as::<Twist>("Twist").v.z, -0.002);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.z, -0.002);
     assert!(r.tip_moved().z < -4e-4);
     r.wrench = wrench(0.0, 1.5);
     r.tick();
     assert_eq!(r.mode(), Mode::Cutting);
-    r.h.assert_event("ContactMade");
+    kernel::assert_event!(r.h, ControllerEvent::ContactMade { .. });
     // No contact within the approach distance: HOLD.
     let mut r = Rig::new();
     assert_eq!(
-        r.h.set_param("ApproachMaxDistance", Value::F64(0.001)),
+        r.h.set_param(ControllerParam::ApproachMaxDistance(0.001)),
         CmdStatus::Ok
     );
     r.run(2);
@@ -763,7 +776,7 @@ fn approach_moves_down_until_contact_or_gives_up() {
     assert_eq!(r.mode(), Mode::Approach);
     r.run(3);
     assert_eq!(r.mode(), Mode::Hold);
-    r.h.assert_event("ApproachFailed");
+    kernel::assert_event!(r.h, ControllerEvent::ApproachFailed { .. });
 }
 
 #[test]
@@ -773,7 +786,7 @@ fn a_disabled_drive_returns_to_idle() {
     r.arm.enabled = false;
     r.tick();
     assert_eq!(r.mode(), Mode::Idle);
-    r.h.assert_event("DriveDisabled");
+    kernel::assert_event!(r.h, ControllerEvent::DriveDisabled { .. });
     assert_eq!(r.last_target().q, Q0, "IDLE targets the measured joints");
     assert_eq!(
         r.h.command(ControllerCmd::StartCut {
@@ -807,11 +820,7 @@ fn every_mode_change_has_its_event() {
         vec![(0, 2), (2, 3), (3, 1), (1, 4), (4, 1), (1, 5), (5, 0)]
     );
     // The mode channel saw exactly these modes, in this order.
-    let tlm: Vec<u8> =
-        r.h.tlm_history("Mode")
-            .iter()
-            .map(|v| v.as_f64() as u8)
-            .collect();
+    let tlm: Vec<u8> = r.h.tlm_history(ControllerTlm::Mode);
     let mut dedup = tlm.clone();
     dedup.dedup();
     let mut want = vec![0u8];
@@ -846,7 +855,7 @@ fn the_null_space_pushes_a_joint_away_from_its_limit_without_moving_the_tip() {
     let tip = m.fk(&t.q);
     assert!((tip.p - r.arm.tip_p).norm() < 1e-5, "tip held");
     assert!((tip.r - r.arm.tip_r).norm() < 1e-4, "orientation held");
-    assert!(r.h.tlm_f64("IkError") < 1e-5);
+    assert!(r.h.tlm_last(ControllerTlm::IkError) < 1e-5);
 }
 
 #[test]
@@ -859,19 +868,19 @@ fn readme_lists_the_current_ports_commands_events_telemetry_and_parameters() {
 fn the_commanded_pose_does_not_run_away_when_the_joints_cannot_follow() {
     let mut r = Rig::new();
     assert_eq!(
-        r.h.set_param("MaxJointSpeed", Value::F64(0.01)),
+        r.h.set_param(ControllerParam::MaxJointSpeed(0.01)),
         CmdStatus::Ok
     );
     r.cutting(0.05);
     r.run(2000);
     // 50 mm/s asked, the joints limited to 0.01 rad/s: the commanded tip stays within 5 mm
     // of FK of the targets instead of running 10 cm ahead.
-    r.h.assert_event("PoseLimited");
+    kernel::assert_event!(r.h, ControllerEvent::PoseLimited { .. });
     let m = WamModel::nominal();
     let fk = m.fk(&r.last_target().q).p;
     let cmd = r.h.comp.commanded_pose().p;
     assert!((cmd - fk).norm() <= 0.005 + 5e-5, "{}", (cmd - fk).norm());
-    assert!(r.h.tlm_f64("IkError") <= 0.005 + 1e-9);
+    assert!(r.h.tlm_last(ControllerTlm::IkError) <= 0.005 + 1e-9);
     assert!(
         r.tip_moved().x > 0.005,
         "still moving, at what the joints allow"
@@ -887,8 +896,8 @@ fn holding_is_guarded_too_and_idle_is_not_a_task() {
     r.wrench = wrench(40.0, 30.0);
     r.run(10);
     assert_eq!(r.mode(), Mode::Idle);
-    r.h.assert_no_event("DigIn");
-    r.h.assert_no_event("ForceLimit");
+    kernel::assert_no_event!(r.h, ControllerEvent::DigIn { .. });
+    kernel::assert_no_event!(r.h, ControllerEvent::ForceLimit { .. });
     // HOLD: a force over the limit retracts.
     r.wrench = wrench(0.0, 0.0);
     assert_eq!(
@@ -904,7 +913,7 @@ fn holding_is_guarded_too_and_idle_is_not_a_task() {
     r.wrench = wrench(0.0, 30.0);
     r.tick();
     assert_eq!(r.mode(), Mode::Retract);
-    r.h.assert_event("ForceLimit");
+    kernel::assert_event!(r.h, ControllerEvent::ForceLimit { .. });
     // A tangential force far over the friction model in HOLD is no dig-in (the tool does
     // not cut): nothing but the measurements could say so, and they say it only in a cut.
     let mut r = Rig::new();
@@ -921,7 +930,7 @@ fn holding_is_guarded_too_and_idle_is_not_a_task() {
     r.wrench = wrench(40.0, 2.0);
     r.run(200);
     assert_eq!(r.mode(), Mode::Hold);
-    r.h.assert_no_event("DigIn");
+    kernel::assert_no_event!(r.h, ControllerEvent::DigIn { .. });
 }
 
 #[test]
@@ -940,23 +949,26 @@ fn retract_command_moves_off_along_plus_z_c_by_its_distance() {
     r.run(300);
     let d = r.tip_moved();
     assert!((d - Vector3::new(0.0, 0.0, 0.004)).norm() < 2e-5, "{d:?}");
-    assert_eq!(r.h.assert_event("RetractDone").args[0].as_f64(), 0.004);
+    assert_eq!(
+        kernel::assert_event!(r.h, ControllerEvent::RetractDone { .. }),
+        ControllerEvent::RetractDone { distance_m: 0.004 }
+    );
 }
 
 #[test]
 fn correction_switch_is_reported_in_events_and_telemetry() {
     let mut r = Rig::new();
     r.run(2);
-    assert!(r.h.tlm("CorrectionEnabled").unwrap().as_f64() == 1.0);
+    assert_eq!(r.h.tlm(ControllerTlm::CorrectionEnabled), Some(true));
     assert_eq!(
         r.h.command(ControllerCmd::SetCorrection { enabled: false }),
         Some(CmdStatus::Ok)
     );
     r.tick();
-    assert!(r.h.tlm("CorrectionEnabled").unwrap().as_f64() == 0.0);
+    assert_eq!(r.h.tlm(ControllerTlm::CorrectionEnabled), Some(false));
     assert_eq!(
-        r.h.assert_event("CorrectionSet").args[0],
-        Value::Bool(false)
+        kernel::assert_event!(r.h, ControllerEvent::CorrectionSet { .. }),
+        ControllerEvent::CorrectionSet { enabled: false }
     );
 }
 

@@ -7,9 +7,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use ft_sensor::model::{Jr3Scaling, ToolMass, ToolTransform};
-use ft_sensor::{FtSensor, FtSensorCmd, FtSensorOut, N_WRENCH_PORTS};
+use ft_sensor::{
+    FtSensor, FtSensorCmd, FtSensorEvent, FtSensorOut, FtSensorParam, FtSensorTlm, N_WRENCH_PORTS,
+};
+use kernel::CmdStatus;
 use kernel::harness::{Harness, Record};
-use kernel::{CmdStatus, Value};
 use nalgebra::{Matrix3, Vector3};
 use sim::driver::FlightView;
 use sim::kinematics::WamModel;
@@ -81,7 +83,7 @@ impl Rig {
             valid,
             ..ArmState::default()
         };
-        self.h.invoke(|c, ctx| c.on_arm_state(ctx, 0, &s));
+        self.h.port(FtSensor::on_arm_state, 0, &s);
     }
 
     fn raw(&mut self, f_c: Vector3<f64>, m_c: Vector3<f64>) -> FtCounts {
@@ -100,7 +102,7 @@ impl Rig {
     fn cycle_counts(&mut self, c: &FtCounts) -> Wrench {
         let start = self.h.history().len();
         self.arm(true);
-        self.h.invoke(|s, ctx| s.on_counts(ctx, 0, c));
+        self.h.port(FtSensor::on_counts, 0, c);
         self.h.schedule();
         self.h.advance_us(1000);
         let sent: Vec<(usize, Wrench)> = self.h.history()[start..]
@@ -182,12 +184,12 @@ fn pressing_gives_positive_fz_at_the_tip_with_the_weight_removed_in_two_orientat
             w.f.z
         );
         // Telemetry carries the tip wrench.
-        let t = r.h.tlm_as::<ft_sensor::tlm::Wrench>("Wrench");
+        let t = r.h.tlm_last(FtSensorTlm::Wrench);
         assert_eq!(
             [t.f.x, t.f.y, t.f.z, t.m.x, t.m.y, t.m.z],
             [w.f.x, w.f.y, w.f.z, w.m.x, w.m.y, w.m.z]
         );
-        assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(false)));
+        assert_eq!(r.h.tlm(FtSensorTlm::Faulted), Some(false));
     }
 }
 
@@ -214,7 +216,7 @@ fn in_free_air_the_reading_is_zero_in_any_orientation() {
         }
         r.r = sensor_r(&q);
         // Prime the filter afresh each time (the orientation jumps).
-        r.h.set_param("FilterCutoffHz", Value::F64(200.0));
+        r.h.set_param(FtSensorParam::FilterCutoffHz(200.0));
         for _ in 0..20 {
             r.free();
         }
@@ -244,7 +246,7 @@ fn before_any_data_the_wrench_is_invalid_and_nothing_is_raised() {
 fn tare_pends_then_answers_ok_and_zeroes_the_reading() {
     let mut r = Rig::new();
     r.bias = [2.0, -1.0, 3.0, 0.05, -0.02, 0.01];
-    assert_eq!(r.h.set_param("TareCycles", Value::U32(50)), CmdStatus::Ok);
+    assert_eq!(r.h.set_param(FtSensorParam::TareCycles(50)), CmdStatus::Ok);
     let w = r.free();
     assert!(
         w.f.norm() > 1.0,
@@ -263,9 +265,9 @@ fn tare_pends_then_answers_ok_and_zeroes_the_reading() {
     let resp = r.h.responses();
     assert_eq!(resp.len(), 1);
     assert_eq!(resp[0].status, CmdStatus::Ok);
-    let e = r.h.assert_event("Tared");
-    assert!((e.args[2].as_f64() - 3.0).abs() < 0.01);
-    assert!((r.h.tlm_f64("BiasFz") - 3.0).abs() < 0.01);
+    let fz = kernel::assert_event!(r.h, FtSensorEvent::Tared { fz, .. } => fz);
+    assert!((fz - 3.0).abs() < 0.01);
+    assert!((r.h.tlm_last(FtSensorTlm::BiasFz) - 3.0).abs() < 0.01);
     for (b, want) in r.h.comp.bias().iter().zip(r.bias.iter()) {
         assert!((b - want).abs() < 0.01, "{b} vs {want}");
     }
@@ -273,7 +275,7 @@ fn tare_pends_then_answers_ok_and_zeroes_the_reading() {
     assert_wrench(&w, Vector3::zeros(), Vector3::zeros());
     // A load now reads as itself.
     r.r = sensor_r(&Q_B);
-    r.h.set_param("FilterCutoffHz", Value::F64(200.0));
+    r.h.set_param(FtSensorParam::FilterCutoffHz(200.0));
     let mut w = r.free();
     for _ in 0..20 {
         w = r.cycle(Vector3::new(0.0, 0.0, 5.0), Vector3::zeros());
@@ -297,7 +299,7 @@ fn tare_is_refused_without_good_data_aborted_by_bad_data_and_busy_while_running(
     let mut c = r.raw(Vector3::zeros(), Vector3::zeros());
     c.counts[1] = f64::NAN;
     r.cycle_counts(&c);
-    r.h.assert_event("TareAborted");
+    kernel::assert_event!(r.h, FtSensorEvent::TareAborted { .. });
     assert_eq!(r.h.responses()[0].status, CmdStatus::ExecutionError);
     assert_eq!(r.h.comp.bias(), &[0.0; 6], "bias unchanged");
     // While faulted, a new TARE is refused.
@@ -323,17 +325,20 @@ fn a_saturated_channel_invalidates_the_wrench_until_it_clears() {
         assert!(!w.valid);
         assert_eq!(w.f, good.f, "holds the last good value");
     }
-    let ev = r.h.events_named("Saturated");
-    assert_eq!(ev.len(), 1, "one event per episode");
-    assert_eq!(ev[0].args[0], Value::U8(2));
-    assert_eq!(r.h.tlm("Saturated"), Some(Value::Bool(true)));
-    assert_eq!(r.h.tlm("Faulted"), Some(Value::Bool(true)));
+    assert_eq!(
+        kernel::count_events!(r.h, FtSensorEvent::Saturated { .. }),
+        1,
+        "one event per episode"
+    );
+    kernel::assert_event!(r.h, FtSensorEvent::Saturated { channel: 2 });
+    assert_eq!(r.h.tlm(FtSensorTlm::Saturated), Some(true));
+    assert_eq!(r.h.tlm(FtSensorTlm::Faulted), Some(true));
     let w = r.cycle(Vector3::new(0.0, 0.0, 7.0), Vector3::zeros());
-    r.h.assert_event("Recovered");
+    kernel::assert_event!(r.h, FtSensorEvent::Recovered { .. });
     assert!(w.valid);
     assert_wrench(&w, Vector3::new(0.0, 0.0, 7.0), Vector3::zeros());
-    assert_eq!(r.h.tlm("Saturated"), Some(Value::Bool(false)));
-    assert_eq!(r.h.tlm("FaultCount"), Some(Value::U32(1)));
+    assert_eq!(r.h.tlm(FtSensorTlm::Saturated), Some(false));
+    assert_eq!(r.h.tlm(FtSensorTlm::FaultCount), Some(1));
 }
 
 #[test]
@@ -344,7 +349,10 @@ fn a_saturation_flag_alone_is_a_saturation() {
     c.saturated[4] = true;
     let w = r.cycle_counts(&c);
     assert!(!w.valid);
-    assert_eq!(r.h.assert_event("Saturated").args[0], Value::U8(4));
+    assert_eq!(
+        kernel::assert_event!(r.h, FtSensorEvent::Saturated { .. }),
+        FtSensorEvent::Saturated { channel: 4 }
+    );
 }
 
 #[test]
@@ -356,12 +364,12 @@ fn nan_or_infinite_counts_are_bad_data() {
         c.counts[4] = bad;
         let w = r.cycle_counts(&c);
         assert!(!w.valid);
-        let e = r.h.assert_event("BadData");
-        assert_eq!(e.args[0], Value::U8(4));
-        assert!(e.args[1].as_f64().is_nan() || e.args[1].as_f64() == bad);
+        let (channel, value) = kernel::assert_event!(r.h, FtSensorEvent::BadData { channel, value } => (channel, value));
+        assert_eq!(channel, 4);
+        assert!(value.is_nan() || value == bad);
         // Good again: recovered, and the filter starts afresh (no NaN inside it).
         let w = r.free();
-        r.h.assert_event("Recovered");
+        kernel::assert_event!(r.h, FtSensorEvent::Recovered { .. });
         assert!(w.valid);
         assert_wrench(&w, Vector3::zeros(), Vector3::zeros());
     }
@@ -375,9 +383,13 @@ fn counts_beyond_full_scale_are_bad_data() {
         let mut c = r.raw(Vector3::zeros(), Vector3::zeros());
         c.counts[0] = bad;
         assert!(!r.cycle_counts(&c).valid);
-        let e = r.h.assert_event("BadData");
-        assert_eq!(e.args[0], Value::U8(0));
-        assert_eq!(e.args[1], Value::F64(bad));
+        assert_eq!(
+            kernel::assert_event!(r.h, FtSensorEvent::BadData { .. }),
+            FtSensorEvent::BadData {
+                channel: 0,
+                value: bad
+            }
+        );
     }
 }
 
@@ -390,17 +402,20 @@ fn stale_counts_invalidate_the_wrench_after_stale_cycles() {
     for _ in 0..4 {
         assert!(r.cycle_counts(&c).valid);
     }
-    r.h.assert_no_event("Stale");
+    kernel::assert_no_event!(r.h, FtSensorEvent::Stale { .. });
     // The 5th repeat trips it.
     assert!(!r.cycle_counts(&c).valid);
-    assert_eq!(r.h.assert_event("Stale").args[0], Value::U32(5));
-    assert_eq!(r.h.tlm("StaleCount"), Some(Value::U32(5)));
+    assert_eq!(
+        kernel::assert_event!(r.h, FtSensorEvent::Stale { .. }),
+        FtSensorEvent::Stale { cycles: 5 }
+    );
+    assert_eq!(r.h.tlm(FtSensorTlm::StaleCount), Some(5));
     for _ in 0..10 {
         assert!(!r.cycle_counts(&c).valid);
     }
-    assert_eq!(r.h.events_named("Stale").len(), 1);
+    assert_eq!(kernel::count_events!(r.h, FtSensorEvent::Stale { .. }), 1);
     assert!(r.free().valid);
-    r.h.assert_event("Recovered");
+    kernel::assert_event!(r.h, FtSensorEvent::Recovered { .. });
 }
 
 #[test]
@@ -410,12 +425,12 @@ fn an_invalid_nonfinite_or_missing_arm_state_invalidates_the_wrench() {
     // Invalid.
     let c = r.raw(Vector3::zeros(), Vector3::zeros());
     r.arm(false);
-    r.h.invoke(|s, ctx| s.on_counts(ctx, 0, &c));
+    r.h.port(FtSensor::on_counts, 0, &c);
     r.h.schedule();
-    r.h.assert_event("ArmInvalid");
+    kernel::assert_event!(r.h, FtSensorEvent::ArmInvalid { .. });
     assert!(!r.h.comp.wrench().valid);
     assert!(r.free().valid);
-    r.h.assert_event("Recovered");
+    kernel::assert_event!(r.h, FtSensorEvent::Recovered { .. });
     // Non-finite orientation.
     r.h.clear_history();
     r.r[(1, 1)] = f64::NAN;
@@ -424,19 +439,19 @@ fn an_invalid_nonfinite_or_missing_arm_state_invalidates_the_wrench() {
         ..r.raw(Vector3::zeros(), Vector3::zeros())
     };
     assert!(!r.cycle_counts(&c).valid);
-    r.h.assert_event("ArmInvalid");
+    kernel::assert_event!(r.h, FtSensorEvent::ArmInvalid { .. });
     r.r = sensor_r(&Q_A);
     assert!(r.free().valid);
     // Missing: the arm stops sending (counts keep coming).
     r.h.clear_history();
     for k in 0..6 {
         let c = r.raw(Vector3::zeros(), Vector3::zeros());
-        r.h.invoke(|s, ctx| s.on_counts(ctx, 0, &c));
+        r.h.port(FtSensor::on_counts, 0, &c);
         r.h.schedule();
         // Stale after STALE_CYCLES (5) cycles without an arm state.
         assert_eq!(r.h.comp.wrench().valid, k < 4, "cycle {k}");
     }
-    r.h.assert_event("ArmInvalid");
+    kernel::assert_event!(r.h, FtSensorEvent::ArmInvalid { .. });
 }
 
 #[test]
@@ -461,8 +476,20 @@ fn the_component_keeps_cycling_through_every_kind_of_fault() {
     }
     assert!(faults >= 50, "{faults}");
     // Flapping data cannot flood the event log: every fault and recovery event is throttled.
-    for name in ["BadData", "Saturated", "Recovered"] {
-        let n = r.h.events_named(name).len();
+    for (name, n) in [
+        (
+            "BAD_DATA",
+            kernel::count_events!(r.h, FtSensorEvent::BadData { .. }),
+        ),
+        (
+            "SATURATED",
+            kernel::count_events!(r.h, FtSensorEvent::Saturated { .. }),
+        ),
+        (
+            "RECOVERED",
+            kernel::count_events!(r.h, FtSensorEvent::Recovered { .. }),
+        ),
+    ] {
         assert!((10..=20).contains(&n), "{name}: {n}");
     }
     assert!(r.h.bus.drops.throttled > 0);
@@ -492,10 +519,10 @@ fn cycles_to_63_percent(r: &mut Rig) -> (usize, Vec<f64>) {
 fn first_order_step_response_reaches_63_percent_at_its_time_constant() {
     let mut r = Rig::new();
     assert_eq!(
-        r.h.set_param("FilterCutoffHz", Value::F64(10.0)),
+        r.h.set_param(FtSensorParam::FilterCutoffHz(10.0)),
         CmdStatus::Ok
     );
-    r.h.assert_event("FilterSet");
+    kernel::assert_event!(r.h, FtSensorEvent::FilterSet { .. });
     let tau_cycles = 1.0 / (2.0 * std::f64::consts::PI * 10.0) / 1e-3; // 15.9
     let (n, ys) = cycles_to_63_percent(&mut r);
     assert!((n as f64 - tau_cycles).abs() <= 1.0, "{n} vs {tau_cycles}");
@@ -506,12 +533,15 @@ fn first_order_step_response_reaches_63_percent_at_its_time_constant() {
 #[test]
 fn second_order_step_response_matches_the_analogue_butterworth() {
     let mut r = Rig::new();
-    assert_eq!(r.h.set_param("FilterOrder", Value::U8(2)), CmdStatus::Ok);
+    assert_eq!(r.h.set_param(FtSensorParam::FilterOrder(2)), CmdStatus::Ok);
     assert_eq!(
-        r.h.set_param("FilterCutoffHz", Value::F64(5.0)),
+        r.h.set_param(FtSensorParam::FilterCutoffHz(5.0)),
         CmdStatus::Ok
     );
-    assert_eq!(r.h.assert_event("FilterSet").args[1], Value::U8(2));
+    assert_eq!(
+        kernel::assert_event!(r.h, FtSensorEvent::FilterSet { order, .. } => order),
+        2
+    );
     // Analogue 2nd-order Butterworth step: zeta = 1/sqrt 2, wn = 2 pi fc.
     let wn = 2.0 * std::f64::consts::PI * 5.0;
     let z = std::f64::consts::FRAC_1_SQRT_2;
@@ -540,17 +570,17 @@ fn the_filter_parameters_and_set_tool_validate_their_values() {
     let mut r = Rig::new();
     for bad in [f64::NAN, 0.0, 0.05, -5.0, 200.5, f64::INFINITY] {
         assert_eq!(
-            r.h.set_param("FilterCutoffHz", Value::F64(bad)),
+            r.h.set_param(FtSensorParam::FilterCutoffHz(bad)),
             CmdStatus::ValidationError,
             "{bad}"
         );
     }
     assert_eq!(
-        r.h.set_param("FilterCutoffHz", Value::F64(200.0)),
+        r.h.set_param(FtSensorParam::FilterCutoffHz(200.0)),
         CmdStatus::Ok
     );
     r.free();
-    assert_eq!(r.h.tlm_f64("CutoffHz"), 200.0);
+    assert_eq!(r.h.tlm_last(FtSensorTlm::CutoffHz), 200.0);
     for (m, c) in [
         (f64::NAN, 0.0),
         (1.0, f64::NAN),
@@ -570,11 +600,11 @@ fn the_filter_parameters_and_set_tool_validate_their_values() {
     }
     assert_eq!(r.h.comp.tool(), &TOOL, "unchanged");
     assert_eq!(
-        r.h.set_param("FilterOrder", Value::U8(3)),
+        r.h.set_param(FtSensorParam::FilterOrder(3)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        r.h.set_param("FilterCutoffHz", Value::F64(500.0)),
+        r.h.set_param(FtSensorParam::FilterCutoffHz(500.0)),
         CmdStatus::ValidationError
     );
 }
@@ -587,7 +617,7 @@ fn set_tool_changes_the_weight_compensation() {
         com_m: 0.03,
     };
     let mut r = Rig::with(FtSensor::new(Jr3Scaling::jr3_default(), light, TIP_M));
-    r.h.set_param("FilterCutoffHz", Value::F64(200.0));
+    r.h.set_param(FtSensorParam::FilterCutoffHz(200.0));
     r.r = sensor_r(&Q_B);
     let w = r.free();
     assert!(w.f.norm() > 5.0, "wrong tool: the weight shows {:?}", w.f);
@@ -598,7 +628,7 @@ fn set_tool_changes_the_weight_compensation() {
         }),
         Some(CmdStatus::Ok)
     );
-    r.h.assert_event("ToolSet");
+    kernel::assert_event!(r.h, FtSensorEvent::ToolSet { .. });
     let mut w = r.free();
     for _ in 0..50 {
         w = r.free();

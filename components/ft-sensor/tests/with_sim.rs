@@ -7,10 +7,10 @@
 // Test code: a failed unwrap or panic is a failing test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use arm_driver::{ArmDriver, ArmDriverOut};
-use ft_sensor::{FtSensor, FtSensorCmd, FtSensorOut};
+use arm_driver::{ArmDriver, ArmDriverEvent, ArmDriverOut};
+use ft_sensor::{FtSensor, FtSensorCmd, FtSensorEvent, FtSensorOut, FtSensorParam};
+use kernel::CmdStatus;
 use kernel::harness::Harness;
-use kernel::{CmdStatus, Value};
 use nalgebra::{Vector3, Vector6};
 use sim::ik::rate_solve;
 use sim::{JointCommand, Scenario, Sim};
@@ -23,8 +23,8 @@ struct Loop {
     state: ArmState,
     wrench: Wrench,
     /// Event names seen so far (the harnesses' histories are cleared every cycle).
-    arm_events: Vec<&'static str>,
-    ft_events: Vec<&'static str>,
+    arm_events: Vec<ArmDriverEvent>,
+    ft_events: Vec<FtSensorEvent>,
     ft_responses: Vec<CmdStatus>,
 }
 
@@ -42,7 +42,7 @@ impl Loop {
             model.tool.tip_m,
         ));
         ft.load_defaults();
-        assert_eq!(ft.set_param("TareCycles", Value::U32(200)), CmdStatus::Ok);
+        assert_eq!(ft.set_param(FtSensorParam::TareCycles(200)), CmdStatus::Ok);
         ft.clear_history();
         Self {
             sim,
@@ -65,7 +65,7 @@ impl Loop {
             qd: js.qd,
             seq: js.seq,
         };
-        self.arm.invoke(|c, ctx| c.on_feedback(ctx, 0, &fb));
+        self.arm.port(ArmDriver::on_feedback, 0, &fb);
         self.arm.schedule();
         for o in self.arm.take_sent() {
             if let ArmDriverOut::State(0, s) = o {
@@ -79,8 +79,8 @@ impl Loop {
             seq: raw.seq,
         };
         let s = self.state;
-        self.ft.invoke(|c, ctx| c.on_arm_state(ctx, 0, &s));
-        self.ft.invoke(|c, ctx| c.on_counts(ctx, 0, &counts));
+        self.ft.port(FtSensor::on_arm_state, 0, &s);
+        self.ft.port(FtSensor::on_counts, 0, &counts);
         self.ft.schedule();
         for o in self.ft.take_sent() {
             let FtSensorOut::Wrench(p, w) = o;
@@ -89,18 +89,18 @@ impl Loop {
             }
         }
         if let Some(t) = target(&self.state, &self.wrench) {
-            self.arm.invoke(|c, ctx| c.on_target(ctx, 0, &t));
+            self.arm.port(ArmDriver::on_target, 0, &t);
         }
         // The arm driver's command half, after the "controller", in the same cycle.
-        self.arm.invoke(|c, ctx| c.actuate(ctx));
+        self.arm.phase(ArmDriver::actuate);
         let mut cmd = None;
         for o in self.arm.take_sent() {
             if let ArmDriverOut::Command(0, c) = o {
                 cmd = Some(c);
             }
         }
-        self.arm_events.extend(self.arm.event_names());
-        self.ft_events.extend(self.ft.event_names());
+        self.arm_events.extend(self.arm.emitted());
+        self.ft_events.extend(self.ft.emitted());
         self.ft_responses
             .extend(self.ft.responses().iter().map(|r| r.status));
         self.arm.clear_history();
@@ -180,6 +180,14 @@ fn tare_in_free_air_then_pressing_reads_the_true_normal_force_at_the_tip() {
         w.f.z
     );
     // Nothing went wrong on the way.
-    assert_eq!(l.arm_events, vec!["Enabled"], "arm driver events");
-    assert_eq!(l.ft_events, vec!["Tared"], "F/T sensor events");
+    assert!(
+        matches!(l.arm_events[..], [ArmDriverEvent::Enabled {}]),
+        "arm driver events: {:?}",
+        l.arm_events
+    );
+    assert!(
+        matches!(l.ft_events[..], [FtSensorEvent::Tared { .. }]),
+        "F/T sensor events: {:?}",
+        l.ft_events
+    );
 }

@@ -336,6 +336,13 @@ impl<C: Component> Harness<C> {
             .collect()
     }
 
+    /// The dictionary name of an event of this component (e.g. `FILTER_SET`).
+    pub fn event_name(&self, e: &C::Event) -> String {
+        C::Event::DEFS
+            .get(e.index())
+            .map_or_else(|| "?".into(), |d| screaming(d.name))
+    }
+
     /// Every event of this instance, by its dictionary name with its arguments, for the
     /// messages of failed assertions.
     pub fn event_summary(&self) -> Vec<String> {

@@ -3,10 +3,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use kernel::CmdStatus;
 use kernel::harness::Harness;
-use kernel::{CmdStatus, Value};
 use nalgebra::{Matrix3, Vector3};
-use registration::component::{RegCmd, RegOut, RegistrationComponent};
+use registration::component::{RegCmd, RegEvent, RegOut, RegParam, RegTlm, RegistrationComponent};
 use wam::{ArmState, Wrench};
 
 /// Cuts straight along a plate that is x_c turned by `alpha_deg` about y_c (cutter frame =
@@ -28,8 +28,8 @@ fn cut(h: &mut Harness<RegistrationComponent>, from: usize, n: usize, alpha_deg:
             valid: true,
         };
         h.set_time_s(i as f64 * 0.01);
-        h.invoke(|c, ctx| c.on_arm_state(ctx, 0, &arm));
-        h.invoke(|c, ctx| c.on_wrench(ctx, 0, &w));
+        h.port(RegistrationComponent::on_arm_state, 0, &arm);
+        h.port(RegistrationComponent::on_wrench, 0, &w);
         h.schedule();
     }
 }
@@ -56,12 +56,12 @@ fn estimates_the_misalignment_and_commands_the_correction() {
         !last_correction(&h).valid,
         "no estimate before N_min samples"
     );
-    h.assert_no_event("EstimationStarted");
+    kernel::assert_no_event!(h, RegEvent::EstimationStarted { .. });
     cut(&mut h, 299, 10, 5.0, 5.0);
-    h.assert_event("EstimationStarted");
-    assert!((h.tlm_f64("AlphaEDeg") - 5.0).abs() < 1e-6);
+    kernel::assert_event!(h, RegEvent::EstimationStarted { .. });
+    assert!((h.tlm_last(RegTlm::AlphaEDeg) - 5.0).abs() < 1e-6);
     // The plate normal, one channel: a unit vector tilted by alpha_e about y_c.
-    let n = h.tlm_as::<kernel::Vec3>("Normal");
+    let n = h.tlm_last(RegTlm::Normal);
     assert!(
         (n.x * n.x + n.y * n.y + n.z * n.z - 1.0).abs() < 1e-9,
         "{n:?}"
@@ -73,9 +73,9 @@ fn estimates_the_misalignment_and_commands_the_correction() {
     // 5 deg is above alpha_upper (3 deg): full speed, positive about y_c (reduces alpha_e).
     assert!((c.omega.y - 0.05f64.to_radians()).abs() < 1e-12);
     assert_eq!(c.omega.x, 0.0, "a straight cut says nothing about x_c");
-    h.assert_event("CorrectionStarted");
-    assert_eq!(h.tlm("Observability"), Some(Value::U8(1)));
-    assert!((h.tlm_f64("WindowFill") - 1.0).abs() < 1e-12);
+    kernel::assert_event!(h, RegEvent::CorrectionStarted { .. });
+    assert_eq!(h.tlm(RegTlm::Observability), Some(1));
+    assert!((h.tlm_last(RegTlm::WindowFill) - 1.0).abs() < 1e-12);
 }
 
 #[test]
@@ -84,38 +84,35 @@ fn a_small_misalignment_needs_no_correction() {
     cut(&mut h, 0, 320, 0.2, 5.0);
     let c = last_correction(&h);
     assert!(c.valid && c.omega.y == 0.0);
-    h.assert_no_event("CorrectionStarted");
+    kernel::assert_no_event!(h, RegEvent::CorrectionStarted { .. });
 }
 
 #[test]
 fn table_one_is_settable_and_validated() {
     let mut h = harness();
-    assert_eq!(h.set_param("NMin", Value::U32(50)), CmdStatus::Ok);
+    assert_eq!(h.set_param(RegParam::NMin(50)), CmdStatus::Ok);
     assert_eq!(
-        h.set_param("NMin", Value::U32(5000)),
+        h.set_param(RegParam::NMin(5000)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        h.set_param("LMin", Value::F64(-1.0)),
+        h.set_param(RegParam::LMin(-1.0)),
         CmdStatus::ValidationError
     );
     assert_eq!(
-        h.set_param("LMin", Value::F64(f64::NAN)),
+        h.set_param(RegParam::LMin(f64::NAN)),
         CmdStatus::ValidationError
     );
     // lower above upper is inconsistent: the estimator refuses it.
     assert_eq!(
-        h.set_param("AlphaLowerDeg", Value::F64(10.0)),
+        h.set_param(RegParam::AlphaLowerDeg(10.0)),
         CmdStatus::ValidationError
     );
-    assert_eq!(
-        h.set_param("Compensation", Value::Bool(false)),
-        CmdStatus::Ok
-    );
+    assert_eq!(h.set_param(RegParam::Compensation(false)), CmdStatus::Ok);
     assert!(!h.comp.estimator().params().compensation);
     // With N_min = 50 the estimate comes sooner.
     cut(&mut h, 0, 60, 4.0, 5.0);
-    h.assert_event("EstimationStarted");
+    kernel::assert_event!(h, RegEvent::EstimationStarted { .. });
 }
 
 #[test]
@@ -123,20 +120,20 @@ fn bad_samples_are_rejected_counted_and_reported() {
     let mut h = harness();
     cut(&mut h, 0, 10, 5.0, 5.0);
     cut(&mut h, 10, 3, 5.0, f64::NAN);
-    h.assert_event("SamplesRejected");
-    assert_eq!(h.tlm("Rejected"), Some(Value::U32(3)));
+    kernel::assert_event!(h, RegEvent::SamplesRejected { .. });
+    assert_eq!(h.tlm(RegTlm::Rejected), Some(3));
     // An invalid arm state is not sampled at all.
     let before = h.comp.estimator().counters().pushed;
     let arm = ArmState {
         valid: false,
         ..ArmState::default()
     };
-    h.invoke(|c, ctx| c.on_arm_state(ctx, 0, &arm));
+    h.port(RegistrationComponent::on_arm_state, 0, &arm);
     h.schedule();
     assert_eq!(h.comp.estimator().counters().pushed, before);
     // And estimation goes on afterwards.
     cut(&mut h, 13, 320, 5.0, 5.0);
-    assert!((h.tlm_f64("AlphaEDeg") - 5.0).abs() < 1e-6);
+    assert!((h.tlm_last(RegTlm::AlphaEDeg) - 5.0).abs() < 1e-6);
 }
 
 #[test]
@@ -144,7 +141,7 @@ fn reset_empties_the_window() {
     let mut h = harness();
     cut(&mut h, 0, 320, 5.0, 5.0);
     assert_eq!(h.command(RegCmd::Reset {}), Some(CmdStatus::Ok));
-    h.assert_event("WasReset");
+    kernel::assert_event!(h, RegEvent::WasReset { .. });
     h.clear_history();
     cut(&mut h, 320, 5, 5.0, 5.0);
     assert!(!last_correction(&h).valid);

@@ -5,7 +5,7 @@
 use kernel::CmdStatus;
 use kernel::Value;
 use kernel::harness::Harness;
-use teleop::{Segment, TeleopCmd, TeleopOut, TeleopPlayer};
+use teleop::{Segment, TeleopCmd, TeleopEvent, TeleopOut, TeleopParam, TeleopPlayer, TeleopTlm};
 
 fn player() -> Harness<TeleopPlayer> {
     let mut h = Harness::new(TeleopPlayer::new());
@@ -56,10 +56,10 @@ fn plays_segments_at_their_times_and_holds_before() {
     );
     let sp = run_until(&mut h, 1.5);
     assert!(sp.active && sp.vx == 0.02);
-    h.assert_event("StreamStarted");
+    kernel::assert_event!(h, TeleopEvent::StreamStarted { .. });
     let sp = run_until(&mut h, 3.5);
     assert_eq!(sp.vx, 0.01);
-    assert_eq!(h.tlm("Buffered"), Some(Value::U32(1)));
+    assert_eq!(h.tlm(TeleopTlm::Buffered), Some(1));
 }
 
 #[test]
@@ -79,15 +79,15 @@ fn a_short_gap_pauses_and_a_long_one_times_out_into_a_safe_hold() {
     h.command(seg(1.5, 1.0, 0.02));
     let sp = run_until(&mut h, 1.2);
     assert!(sp.active && sp.vx == 0.0, "a 0.5 s gap is a pause: {sp:?}");
-    h.assert_no_event("StreamTimeout");
+    kernel::assert_no_event!(h, TeleopEvent::StreamTimeout { .. });
     assert_eq!(run_until(&mut h, 2.0).vx, 0.02);
     // The stream stops after 2.5 s; the timeout is 1 s.
     let sp = run_until(&mut h, 3.4);
     assert!(sp.active, "still within the timeout");
     let sp = run_until(&mut h, 3.6);
     assert!(!sp.active && sp.vx == 0.0);
-    h.assert_event("StreamTimeout");
-    assert_eq!(h.tlm("Playing"), Some(Value::U8(0)));
+    kernel::assert_event!(h, TeleopEvent::StreamTimeout { .. });
+    assert_eq!(h.tlm(TeleopTlm::Playing), Some(0));
 }
 
 #[test]
@@ -99,7 +99,7 @@ fn late_too_fast_and_malformed_segments_are_refused_and_lose_nothing_else() {
         h.command(seg(0.5, 1.0, 0.02)),
         Some(CmdStatus::ExecutionError)
     );
-    h.assert_event("SegmentLate");
+    kernel::assert_event!(h, TeleopEvent::SegmentLate { .. });
     assert_eq!(
         h.command(seg(6.0, 1.0, 0.5)),
         Some(CmdStatus::ValidationError)
@@ -112,9 +112,12 @@ fn late_too_fast_and_malformed_segments_are_refused_and_lose_nothing_else() {
         h.command(seg(f64::INFINITY, 1.0, 0.01)),
         Some(CmdStatus::ValidationError)
     );
-    assert_eq!(h.events_named("SegmentRefused").len(), 2);
+    assert_eq!(
+        kernel::count_events!(h, TeleopEvent::SegmentRefused { .. }),
+        2
+    );
     run_until(&mut h, 2.01);
-    assert_eq!(h.tlm("Dropped"), Some(Value::U32(3)));
+    assert_eq!(h.tlm(TeleopTlm::Dropped), Some(3));
     // The good segment still plays.
     assert_eq!(run_until(&mut h, 5.5).vx, 0.02);
 }
@@ -129,7 +132,7 @@ fn overflow_is_counted_and_reported() {
         );
     }
     assert_eq!(h.command(seg(100.0, 0.5, 0.01)), Some(CmdStatus::Busy));
-    h.assert_event("BufferFull");
+    kernel::assert_event!(h, TeleopEvent::BufferFull { .. });
     assert_eq!(h.comp.buffered(), teleop::BUFFER);
 }
 
@@ -152,7 +155,7 @@ fn segments_also_arrive_on_the_async_port() {
         .seg_in
         .push((0, kernel::packet::DataPacket::new(0, &[0xff; 3]).unwrap()));
     assert_eq!(run_until(&mut h, 0.3).vx, 0.015);
-    h.assert_event("SegmentMalformed");
+    kernel::assert_event!(h, TeleopEvent::SegmentMalformed { .. });
 }
 
 #[test]
@@ -162,12 +165,12 @@ fn clear_drops_the_buffer_and_timeout_is_a_validated_parameter() {
     assert_eq!(h.command(TeleopCmd::Clear {}), Some(CmdStatus::Ok));
     assert_eq!(h.comp.buffered(), 0);
     assert_eq!(
-        h.set_param("TimeoutS", Value::F64(100.0)),
+        h.set_param(TeleopParam::TimeoutS(100.0)),
         CmdStatus::ValidationError
     );
-    assert_eq!(h.set_param("TimeoutS", Value::F64(0.2)), CmdStatus::Ok);
+    assert_eq!(h.set_param(TeleopParam::TimeoutS(0.2)), CmdStatus::Ok);
     assert_eq!(
-        h.set_param("TimeoutS", Value::U32(1)),
+        h.set_param_value(TeleopParam::TimeoutS, Value::U32(1)),
         CmdStatus::FormatError
     );
 }
@@ -200,6 +203,6 @@ fn the_last_segment_ends_the_stream_normally_without_a_timeout() {
     assert!(run_until(&mut h, 0.3).active);
     let sp = run_until(&mut h, 3.0);
     assert!(!sp.active && sp.vx == 0.0);
-    h.assert_event("StreamEnded");
-    h.assert_no_event("StreamTimeout");
+    kernel::assert_event!(h, TeleopEvent::StreamEnded { .. });
+    kernel::assert_no_event!(h, TeleopEvent::StreamTimeout { .. });
 }
