@@ -308,6 +308,9 @@ pub trait ChannelSet {
 /// assert_eq!((p.gain, p.offset_n), (1.0, -2.5));
 /// p.apply(ToyParam::Gain(3.0));
 /// assert_eq!(p.gain, 3.0);
+/// let off = ToyParam::OffsetN(4.0);
+/// assert_eq!((off.index(), off.value()), (1, kernel::Value::F64(4.0)));
+/// assert_eq!(ToyParam::from_value(off.index(), &off.value()), Some(off));
 /// ```
 pub trait ParamSet: Sized {
     /// The parameters' descriptors.

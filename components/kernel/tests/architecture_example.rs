@@ -78,8 +78,12 @@ fn the_example_component_builds_and_works() {
         last: 0.0,
     });
     h.load_defaults();
-    h.invoke(|c, ctx| c.on_value(ctx, 0, &2.0));
+    h.port(Scaler::on_value, 0, &2.0);
     assert!(matches!(h.sent()[..], [ScalerOut::Scaled(0, v)] if *v == 2.0));
+    assert_eq!(h.set_param(ScalerParam::Gain(3.0)), CmdStatus::Ok);
+    h.port(Scaler::on_value, 0, &2.0);
+    h.schedule();
+    assert_eq!(h.tlm(ScalerTlm::Output), Some(6.0));
     assert_eq!(
         h.command(ScalerCmd::Reset {}),
         Some(CmdStatus::InvalidOpcode)

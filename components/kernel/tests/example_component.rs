@@ -96,6 +96,12 @@ fn the_heater_turns_itself_off_above_its_limit() {
         h.set_param(HeaterParam::Limit(90.0)),
         CmdStatus::ValidationError
     );
+    // Refused before the component saw it, with the kernel's COMMAND_ARG_INVALID event.
+    let refused = h.arg_invalid();
+    assert_eq!(
+        (refused.len(), refused[0].value, refused[0].max),
+        (1, 90.0, 80.0)
+    );
 
     h.port(Heater::on_temp, 0, &35.0);
     h.port(Heater::on_temp, 0, &41.0);
@@ -109,4 +115,6 @@ fn the_heater_turns_itself_off_above_its_limit() {
         41.0
     );
     assert_eq!(h.tlm_history(HeaterTlm::Power), [10.0, 0.0]);
+    assert_eq!(h.tlm(HeaterTlm::Power), Some(0.0));
+    kernel::assert_no_event!(h, HeaterEvent::OverTemp { temp } if temp < 40.0);
 }

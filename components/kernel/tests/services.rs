@@ -1123,8 +1123,8 @@ fn the_driver_counts_slips_and_resynchronises_instead_of_bursting() {
 #[test]
 fn the_harness_history_keeps_port_numbers_and_order() {
     let mut h = Harness::new(Toy::default());
-    h.comp.ping_in.push((1, 77));
-    h.comp.ping_in.push((0, 78));
+    assert!(h.push(|c| &mut c.ping_in, 1, 77));
+    assert!(h.push(|c| &mut c.ping_in, 0, 78));
     h.dispatch();
     assert_eq!(
         h.history(),
@@ -1133,4 +1133,88 @@ fn the_harness_history_keeps_port_numbers_and_order() {
             Record::Sent(common::ToyOut::Pong(0, 78))
         ]
     );
+}
+
+#[test]
+fn the_harness_speaks_the_components_types() {
+    let mut h = Harness::with_base(Toy::default(), 0x0200_0000);
+    // A command argument outside its declared range: refused before the handler, with the
+    // kernel's event decoded.
+    assert_eq!(
+        h.command(ToyCmd::Set { value: 101 }),
+        Some(CmdStatus::ValidationError)
+    );
+    assert_eq!(
+        h.arg_invalid(),
+        [kernel::harness::ArgInvalid {
+            opcode: 0x0200_0000,
+            arg: 0,
+            value: 101.0,
+            min: 0.0,
+            max: 100.0
+        }]
+    );
+    kernel::assert_no_event!(h, ToyEvent::ValueSet { .. });
+    assert_eq!(
+        h.event_summary(),
+        ["COMMAND_ARG_INVALID(33554432, 0, 101, 0, 100)"]
+    );
+    // Events decode back into the enum, in order.
+    h.command(ToyCmd::Set { value: 7 });
+    h.command(ToyCmd::Spam { count: 2 });
+    assert_eq!(
+        h.emitted(),
+        [
+            ToyEvent::ValueSet { value: 7 },
+            ToyEvent::Noise { n: 0 },
+            ToyEvent::Noise { n: 1 }
+        ]
+    );
+    assert_eq!(
+        kernel::assert_event!(h, ToyEvent::Noise { n } if n > 0 => n),
+        1
+    );
+    assert_eq!(kernel::count_events!(h, ToyEvent::Noise { .. }), 2);
+    assert_eq!(h.event_name(&ToyEvent::Noise { n: 0 }), "NOISE");
+    // Parameters by their enum, through PRM_SET's checks.
+    assert_eq!(h.set_param(ToyParam::Gain(2.5)), CmdStatus::Ok);
+    assert_eq!(
+        h.set_param(ToyParam::Gain(11.0)),
+        CmdStatus::ValidationError
+    );
+    assert_eq!(
+        h.set_param_value(ToyParam::Gain, Value::U8(1)),
+        CmdStatus::FormatError
+    );
+    h.schedule();
+    assert_eq!(h.tlm(ToyTlm::Gain), Some(2.5));
+    assert_eq!(h.tlm(ToyTlm::Value), Some(7));
+    assert_eq!(
+        h.tlm_named("GAIN").and_then(|v| v.as_scalar()),
+        Some(Value::F64(2.5))
+    );
+}
+
+#[test]
+#[should_panic(expected = "events were [\"VALUE_SET(3)\"]")]
+fn a_failed_event_assertion_lists_the_events_by_their_dictionary_names() {
+    let mut h = Harness::new(Toy::default());
+    h.command(ToyCmd::Set { value: 3 });
+    kernel::assert_event!(h, ToyEvent::Noise { .. });
+}
+
+#[test]
+fn event_decoding_inverts_the_arguments() {
+    use kernel::EventSet;
+    for e in [ToyEvent::ValueSet { value: 9 }, ToyEvent::Noise { n: 4 }] {
+        assert_eq!(ToyEvent::decode(e.index(), &e.args()), Some(e));
+    }
+    assert_eq!(ToyEvent::decode(0, &[Value::U8(1)]), None, "another type");
+    assert_eq!(ToyEvent::decode(0, &[]), None, "missing");
+    assert_eq!(
+        ToyEvent::decode(0, &[Value::U32(1), Value::U32(2)]),
+        None,
+        "extra"
+    );
+    assert_eq!(ToyEvent::decode(2, &[Value::U32(1)]), None, "no such event");
 }

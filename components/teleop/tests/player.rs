@@ -147,13 +147,10 @@ fn segments_also_arrive_on_the_async_port() {
         yaw_rate: 0.0,
         last: false,
     };
-    h.comp
-        .seg_in
-        .push((0, teleop::encode_segment(0, &s).unwrap()));
+    assert!(h.push(|c| &mut c.seg_in, 0, teleop::encode_segment(0, &s).unwrap()));
     // Bytes that are not a segment are refused with an event, and lose nothing else.
-    h.comp
-        .seg_in
-        .push((0, kernel::packet::DataPacket::new(0, &[0xff; 3]).unwrap()));
+    let junk = kernel::packet::DataPacket::new(0, &[0xff; 3]).unwrap();
+    assert!(h.push(|c| &mut c.seg_in, 0, junk));
     assert_eq!(run_until(&mut h, 0.3).vx, 0.015);
     kernel::assert_event!(h, TeleopEvent::SegmentMalformed { .. });
 }
@@ -184,7 +181,7 @@ fn readme_lists_the_current_commands_events_telemetry_and_parameters() {
 #[test]
 fn answers_health_pings_when_its_queue_is_dispatched() {
     let mut h = player();
-    h.comp.ping_in.push((0, 42));
+    assert!(h.push(|c| &mut c.ping_in, 0, 42));
     h.dispatch();
     assert_eq!(h.sent(), vec![&TeleopOut::Pong(0, 42)]);
 }
