@@ -528,7 +528,7 @@ macro_rules! assert_event {
 macro_rules! assert_no_event {
     ($h:expr, $pat:pat $(if $guard:expr)?) => {{
         let h = &$h;
-        if h.emitted().iter().any(|e| matches!(e, $pat $(if $guard)?)) {
+        if h.emitted().into_iter().any(|e| matches!(e, $pat $(if $guard)?)) {
             ::core::panic!(
                 "unexpected event matching `{}`; events were {:?}",
                 stringify!($pat),
@@ -544,8 +544,8 @@ macro_rules! assert_no_event {
 macro_rules! count_events {
     ($h:expr, $pat:pat $(if $guard:expr)?) => {
         $h.emitted()
-            .iter()
-            .filter(|e| matches!(e, $pat $(if $guard)?))
+            .into_iter()
+            .filter(|e| matches!(*e, $pat $(if $guard)?))
             .count()
     };
 }
