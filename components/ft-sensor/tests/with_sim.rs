@@ -25,6 +25,8 @@ struct Loop {
     /// Event names seen so far (the harnesses' histories are cleared every cycle).
     arm_events: Vec<ArmDriverEvent>,
     ft_events: Vec<FtSensorEvent>,
+    /// The kernel's COMMAND_ARG_INVALID events of either instance.
+    arg_invalid: usize,
     ft_responses: Vec<CmdStatus>,
 }
 
@@ -52,6 +54,7 @@ impl Loop {
             wrench: Wrench::default(),
             arm_events: Vec::new(),
             ft_events: Vec::new(),
+            arg_invalid: 0,
             ft_responses: Vec::new(),
         }
     }
@@ -101,6 +104,7 @@ impl Loop {
         }
         self.arm_events.extend(self.arm.emitted());
         self.ft_events.extend(self.ft.emitted());
+        self.arg_invalid += self.arm.arg_invalid().len() + self.ft.arg_invalid().len();
         self.ft_responses
             .extend(self.ft.responses().iter().map(|r| r.status));
         self.arm.clear_history();
@@ -190,4 +194,5 @@ fn tare_in_free_air_then_pressing_reads_the_true_normal_force_at_the_tip() {
         "F/T sensor events: {:?}",
         l.ft_events
     );
+    assert_eq!(l.arg_invalid, 0, "no command refused by the kernel");
 }
