@@ -253,6 +253,18 @@ pub trait EventSet {
     fn index(&self) -> usize;
     /// The event's arguments as values, in order.
     fn args(&self) -> EventArgs;
+    /// The event's declared severity.
+    fn severity(&self) -> Severity {
+        Self::DEFS
+            .get(self.index())
+            .map_or(Severity::Diagnostic, |d| d.severity)
+    }
+    /// The event at `index` in `DEFS` rebuilt from its arguments (the inverse of
+    /// [`index`](Self::index) and [`args`](Self::args)): None if an argument is missing,
+    /// has another type, or is extra.
+    fn decode(index: usize, args: &[Value]) -> Option<Self>
+    where
+        Self: Sized;
 }
 
 /// A component's telemetry channels (implemented by [`telemetry!`](crate::telemetry)).
@@ -296,12 +308,19 @@ pub trait ChannelSet {
 /// assert_eq!((p.gain, p.offset_n), (1.0, -2.5));
 /// p.apply(ToyParam::Gain(3.0));
 /// assert_eq!(p.gain, 3.0);
+/// let off = ToyParam::OffsetN(4.0);
+/// assert_eq!((off.index(), off.value()), (1, kernel::Value::F64(4.0)));
+/// assert_eq!(ToyParam::from_value(off.index(), &off.value()), Some(off));
 /// ```
 pub trait ParamSet: Sized {
     /// The parameters' descriptors.
     const DEFS: &'static [ParamDef];
     /// The parameter at `index` in `DEFS` with value `v`, if `v` has its type.
     fn from_value(index: usize, v: &Value) -> Option<Self>;
+    /// The index of this parameter in `DEFS` (the inverse of [`from_value`](Self::from_value)).
+    fn index(&self) -> usize;
+    /// The value it carries.
+    fn value(&self) -> Value;
 }
 
 /// The most arguments an event carries.
@@ -357,6 +376,9 @@ impl EventSet for NoEvents {
     fn args(&self) -> EventArgs {
         match *self {}
     }
+    fn decode(_: usize, _: &[Value]) -> Option<Self> {
+        None
+    }
 }
 
 impl ChannelSet for NoChannels {
@@ -378,6 +400,12 @@ impl ParamSet for NoParams {
     const DEFS: &'static [ParamDef] = &[];
     fn from_value(_: usize, _: &Value) -> Option<Self> {
         None
+    }
+    fn index(&self) -> usize {
+        match *self {}
+    }
+    fn value(&self) -> Value {
+        match *self {}
     }
 }
 
