@@ -3,7 +3,7 @@
 //! [`Counting`] is a global allocator that counts the allocations of the current thread
 //! while [`count_allocations`] runs a closure: a test binary installs it
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static GLOBAL: testkit::Counting = testkit::Counting;
 //! ```
