@@ -14,6 +14,12 @@
 //! tests. The core's modules are also re-exported at the crate's root
 //! (`kernel::component`, `kernel::packet`, ...).
 #![cfg_attr(not(feature = "std"), no_std)]
+// Flight code: an index that can fail or a cast that can truncate must be rewritten or
+// allowed with its reason.
+#![cfg_attr(
+    not(test),
+    warn(clippy::indexing_slicing, clippy::cast_possible_truncation)
+)]
 
 // The generated code names the kernel `::kernel`, here too.
 extern crate self as kernel;
@@ -23,11 +29,15 @@ pub mod svc;
 
 #[cfg(feature = "std")]
 pub mod active;
+// The std tools below run off the flight run path, over the static descriptors.
 #[cfg(feature = "std")]
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod dictionary;
 #[cfg(feature = "std")]
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod docs;
 #[cfg(feature = "std")]
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod harness;
 
 pub use fw::{bus, component, defs, packet, ports, queue, time, tlm, topology, value};

@@ -340,7 +340,7 @@ fn set_param_cmd<C: Component>(
     if !value.in_range(&def.min, &def.max) {
         let mut ev = crate::defs::EventArgs::new();
         for v in [
-            crate::Value::U32(ctx.base + PRM_SET_BASE + index as u32),
+            crate::Value::U32(ctx.base + PRM_SET_BASE + crate::value::sat_u32(index)),
             crate::Value::U8(0),
             crate::Value::F64(value.as_f64()),
             crate::Value::F64(def.min.as_f64()),

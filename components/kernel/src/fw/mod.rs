@@ -12,5 +12,8 @@ pub mod ports;
 pub mod queue;
 pub mod time;
 pub mod tlm;
+// Build-time checks (const fns evaluated by the topology macro): an index out of bounds
+// there is a compile error, never a run-time panic.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod topology;
 pub mod value;

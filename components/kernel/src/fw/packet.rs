@@ -213,7 +213,9 @@ impl Packet {
         let n = postcard::to_slice(self, buf)
             .map_err(|_| PacketError::BufferFull)?
             .len();
-        let crc = CRC.checksum(&buf[..n]).to_le_bytes();
+        let crc = CRC
+            .checksum(buf.get(..n).ok_or(PacketError::BufferFull)?)
+            .to_le_bytes();
         let end = n + 4;
         if end > MAX_PACKET {
             return Err(PacketError::TooLong);
@@ -231,7 +233,7 @@ impl Packet {
         }
         let split = bytes.len().checked_sub(4).ok_or(PacketError::TooShort)?;
         let (data, crc) = bytes.split_at(split);
-        let want = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
+        let want = u32::from_le_bytes(crc.try_into().map_err(|_| PacketError::TooShort)?);
         if CRC.checksum(data) != want {
             return Err(PacketError::BadCrc);
         }

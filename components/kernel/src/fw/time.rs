@@ -39,9 +39,16 @@ impl Time {
 
     /// A time from a count of microseconds since the base's epoch.
     pub const fn from_micros(base: TimeBase, us: u64) -> Self {
+        let s = us / 1_000_000;
+        // Saturates past 2^32 s (136 years); the remainder is below 10^6.
+        #[allow(clippy::cast_possible_truncation)]
         Self {
             base,
-            seconds: (us / 1_000_000) as u32,
+            seconds: if s > u32::MAX as u64 {
+                u32::MAX
+            } else {
+                s as u32
+            },
             micros: (us % 1_000_000) as u32,
         }
     }

@@ -181,6 +181,8 @@ impl Value {
     /// The value of type `ty` whose [`to_bits`](Value::to_bits) are `bits` (higher bits
     /// than the type has are ignored).
     #[inline]
+    // Keeping only the type's low bits is the point (the inverse of `to_bits`).
+    #[allow(clippy::cast_possible_truncation)]
     pub const fn from_bits(ty: ValueType, bits: u64) -> Value {
         match ty {
             ValueType::Bool => Self::Bool(bits & 1 != 0),
@@ -232,6 +234,12 @@ pub trait Scalar: Copy + Into<Value> {
     const TYPE: ValueType;
     /// The value, if it has this type.
     fn from_value(v: &Value) -> Option<Self>;
+}
+
+/// `n` as a `u32`, saturating (counts and indices bounded far below `u32::MAX` by the
+/// capacities that hold them; a count that could ever exceed it reads as `u32::MAX`).
+pub fn sat_u32(n: usize) -> u32 {
+    u32::try_from(n).unwrap_or(u32::MAX)
 }
 
 /// A scalar on its way to a [`Value`] in a const context (for generated descriptors that

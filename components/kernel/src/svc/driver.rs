@@ -89,6 +89,8 @@ impl DriverStats {
         if total == 0 {
             return 0;
         }
+        // In 0 ..= total: the quantile of a fraction clamped into 0 ..= 1.
+        #[allow(clippy::cast_possible_truncation)]
         let want = ((q.clamp(0.0, 1.0) * total as f64).ceil() as u64).max(1);
         let mut seen = 0u64;
         for (i, &c) in self.histogram.iter().enumerate() {
@@ -125,7 +127,9 @@ pub fn run(cfg: DriverConfig, ticks: u64, mut tick: impl FnMut(u64)) -> DriverSt
         let bucket = usize::try_from(late / BUCKET_NS)
             .unwrap_or(BUCKETS - 1)
             .min(BUCKETS - 1);
-        histogram[bucket] = histogram[bucket].saturating_add(1);
+        if let Some(h) = histogram.get_mut(bucket) {
+            *h = h.saturating_add(1);
+        }
         tick(slot);
         if i + 1 == ticks {
             break;

@@ -110,7 +110,9 @@ impl Health {
             if let Some(late) = self.late.get_mut(port) {
                 if *late {
                     *late = false;
-                    ctx.event(HealthEvent::PingRecovered { port: port as u8 });
+                    ctx.event(HealthEvent::PingRecovered {
+                        port: u8::try_from(port).unwrap_or(u8::MAX),
+                    });
                 }
             }
         }
@@ -151,23 +153,28 @@ impl Component for Health {
         if self.enabled {
             for port in (0..MAX_WATCHED).filter(|&p| self.watched.get(p).copied().unwrap_or(false))
             {
-                match self.outstanding[port] {
+                let (Some(slot), Some(late)) =
+                    (self.outstanding.get_mut(port), self.late.get_mut(port))
+                else {
+                    continue;
+                };
+                match *slot {
                     None => {
                         let key = self.next_key;
                         self.next_key = self.next_key.wrapping_add(1);
-                        self.outstanding[port] = Some((key, 0));
+                        *slot = Some((key, 0));
                         ctx.send(HealthOut::Ping(port, key));
                     }
                     Some((key, cycles)) => {
                         let cycles = cycles.saturating_add(1);
-                        self.outstanding[port] = Some((key, cycles));
+                        *slot = Some((key, cycles));
                         if cycles >= self.warn_cycles {
-                            if !self.late[port] {
-                                self.late[port] = true;
+                            if !*late {
+                                *late = true;
                                 self.late_pings = self.late_pings.saturating_add(1);
                             }
                             ctx.event(HealthEvent::PingLate {
-                                port: port as u8,
+                                port: u8::try_from(port).unwrap_or(u8::MAX),
                                 cycles,
                             });
                         }

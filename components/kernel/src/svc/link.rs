@@ -215,7 +215,7 @@ impl Deframer {
                 };
                 ctx.event(DeframerEvent::BadPacket {
                     reason,
-                    len: bytes.len() as u32,
+                    len: crate::value::sat_u32(bytes.len()),
                 });
             }
         }

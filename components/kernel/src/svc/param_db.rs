@@ -110,13 +110,14 @@ impl ParamDb {
             return Err(FileError::TooShort);
         }
         let (data, crc) = bytes.split_at(bytes.len() - 4);
-        if data[..4] != MAGIC {
+        if data.get(..MAGIC.len()) != Some(&MAGIC[..]) {
             return Err(FileError::BadMagic);
         }
-        if CRC.checksum(data).to_le_bytes() != [crc[0], crc[1], crc[2], crc[3]] {
+        if CRC.checksum(data).to_le_bytes()[..] != *crc {
             return Err(FileError::BadCrc);
         }
-        match postcard::take_from_bytes::<heapless::Vec<(u32, Value), CAPACITY>>(&data[4..]) {
+        let body = data.get(MAGIC.len()..).ok_or(FileError::TooShort)?;
+        match postcard::take_from_bytes::<heapless::Vec<(u32, Value), CAPACITY>>(body) {
             Ok((v, [])) => Ok(v),
             _ => Err(FileError::Format),
         }
@@ -156,7 +157,7 @@ impl Component for ParamDb {
     }
 
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
-        ctx.tlm(ParamDbTlm::Count(self.store.len() as u32));
+        ctx.tlm(ParamDbTlm::Count(crate::value::sat_u32(self.store.len())));
     }
 }
 
@@ -175,7 +176,7 @@ impl ParamDb {
             .is_ok();
         if ok {
             ctx.event(ParamDbEvent::Saved {
-                count: self.store.len() as u32,
+                count: crate::value::sat_u32(self.store.len()),
             });
             CmdStatus::Ok
         } else {
@@ -202,7 +203,7 @@ impl ParamService for ParamDb {
                     Ok(entries) => {
                         self.store = entries;
                         ctx.event(ParamDbEvent::Loaded {
-                            count: self.store.len() as u32,
+                            count: crate::value::sat_u32(self.store.len()),
                         });
                     }
                     Err(e) => {

@@ -417,7 +417,7 @@ fn push_scalar(
     let v = parse_value(ty, tok).ok_or(SeqErrorKind::BadArg)?;
     let mut tmp = [0u8; 16];
     let n = encode_scalar(&v, &mut tmp).map_err(|_| SeqErrorKind::BadArg)?;
-    buf.extend_from_slice(&tmp[..n])
+    buf.extend_from_slice(tmp.get(..n).ok_or(SeqErrorKind::BadArg)?)
         .map_err(|_| SeqErrorKind::ArgsTooLong)
 }
 
@@ -535,7 +535,7 @@ impl Sequencer {
             self.failed = self.failed.saturating_add(1);
             self.state = SeqState::Idle;
             ctx.event(SequencerEvent::Failed {
-                index: index as u32,
+                index: crate::value::sat_u32(index),
                 opcode: r.opcode,
                 status: r.status as u8,
             });
@@ -553,7 +553,7 @@ impl Sequencer {
             None => {
                 self.completed = self.completed.saturating_add(1);
                 ctx.event(SequencerEvent::Completed {
-                    steps: self.steps.len() as u32,
+                    steps: crate::value::sat_u32(self.steps.len()),
                 });
                 SeqState::Idle
             }
@@ -594,7 +594,7 @@ impl Component for Sequencer {
                     return CmdReply::Done(CmdStatus::ExecutionError);
                 }
                 ctx.event(SequencerEvent::Started {
-                    steps: self.steps.len() as u32,
+                    steps: crate::value::sat_u32(self.steps.len()),
                 });
                 self.index = 0;
                 self.schedule_step(ctx, 0);
@@ -606,7 +606,7 @@ impl Component for Sequencer {
                 }
                 self.state = SeqState::Idle;
                 ctx.event(SequencerEvent::Cancelled {
-                    index: self.index as u32,
+                    index: crate::value::sat_u32(self.index),
                 });
                 CmdReply::Done(CmdStatus::Ok)
             }
@@ -633,7 +633,7 @@ impl Component for Sequencer {
                     let opcode = cmd.opcode;
                     if ctx.send(SequencerOut::Command(0, cmd)) {
                         ctx.event(SequencerEvent::CommandSent {
-                            index: index as u32,
+                            index: crate::value::sat_u32(index),
                             opcode,
                         });
                         self.state = SeqState::Awaiting {
@@ -654,15 +654,15 @@ impl Component for Sequencer {
                 self.failed = self.failed.saturating_add(1);
                 self.state = SeqState::Idle;
                 ctx.event(SequencerEvent::Timeout {
-                    index: index as u32,
+                    index: crate::value::sat_u32(index),
                     opcode: self.steps.get(index).map_or(0, |s| s.cmd.opcode),
                 });
             }
             SeqState::Awaiting { .. } => {}
         }
         ctx.tlm(SequencerTlm::State(self.state.code()));
-        ctx.tlm(SequencerTlm::Index(self.index as u32));
-        ctx.tlm(SequencerTlm::Steps(self.steps.len() as u32));
+        ctx.tlm(SequencerTlm::Index(crate::value::sat_u32(self.index)));
+        ctx.tlm(SequencerTlm::Steps(crate::value::sat_u32(self.steps.len())));
         ctx.tlm(SequencerTlm::Completed(self.completed));
         ctx.tlm(SequencerTlm::Failed(self.failed));
     }
