@@ -20,10 +20,13 @@ use sim::driver::OperatorModel;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use teleop::Segment;
-use topology::flight::{FlightConfig, MOTION_DATA_PORT};
+use topology::flight::{FlightConfig, LinkConfig, MOTION_DATA_PORT};
 
 /// The most uplink packets the in-process link delivers per 1 ms cycle (the rest waits).
 pub const MAX_UPLINK_PER_TICK: usize = 8;
+
+/// The in-process ground's heartbeat period (microseconds).
+pub const HEARTBEAT_US: u64 = 1_000_000;
 
 /// How a run is set up.
 #[derive(Clone, Debug)]
@@ -49,6 +52,48 @@ pub struct Options {
     pub link_lead_s: f64,
     /// Length of one motion segment (s).
     pub segment_s: f64,
+    /// The ground link over LCM; `None`: the closed loop's in-process link.
+    pub link: Option<LinkOptions>,
+}
+
+/// The ground link of a run over LCM (`flight --link URL [--key FILE]`).
+#[derive(Clone, Debug)]
+pub struct LinkOptions {
+    /// The LCM provider URL.
+    pub url: String,
+    /// The key file (mode 0600); the highest accepted uplink sequence number is kept
+    /// beside it (`KEY.flight-rx`).
+    pub key: PathBuf,
+    /// The uplink channel.
+    pub uplink: String,
+    /// The downlink channel.
+    pub downlink: String,
+    /// Let the scenario's operator motion also run in process (as in the closed loop,
+    /// beside what the ground sends).
+    pub embedded_operator: bool,
+}
+
+impl LinkOptions {
+    /// Options for `url` and `key` with the standard channels, no embedded operator.
+    pub fn new(url: &str, key: impl Into<PathBuf>) -> Self {
+        Self {
+            url: url.to_string(),
+            key: key.into(),
+            uplink: ground::transport::UPLINK.to_string(),
+            downlink: ground::transport::DOWNLINK.to_string(),
+            embedded_operator: false,
+        }
+    }
+}
+
+/// The most uplink frames taken from the transport per 1 ms cycle.
+pub const MAX_RX_PER_TICK: usize = 16;
+
+/// The link's transport as the runner sees it.
+struct Transport {
+    end: ground::transport::LcmEnd,
+    persist: PathBuf,
+    persisted: u64,
 }
 
 impl Options {
@@ -65,6 +110,7 @@ impl Options {
             vel_max_deg_s: None,
             link_lead_s: 0.2,
             segment_s: 0.02,
+            link: None,
         }
     }
 }
@@ -83,6 +129,8 @@ struct Feeder {
     seg_start_us: u64,
     pending: Option<Segment>,
     stopped: bool,
+    ground: InProcessGround,
+    next_beat_us: u64,
 }
 
 impl Feeder {
@@ -101,6 +149,8 @@ impl Feeder {
             seg_start_us: start_us,
             pending: None,
             stopped: false,
+            ground: InProcessGround::new(),
+            next_beat_us: 0,
         }
     }
 
@@ -108,8 +158,13 @@ impl Feeder {
     /// most [`MAX_UPLINK_PER_TICK`] segments (the rest goes at the next cycle).
     fn feed(&mut self, now_us: u64, topo: &mut SimFlight) {
         let mut sent = 0;
+        if now_us >= self.next_beat_us {
+            // The ground's heartbeat: keeps the link up while no motion flows.
+            self.next_beat_us = now_us + HEARTBEAT_US;
+            let _ = uplink_packet(topo, &mut self.ground, None);
+        }
         if let Some(s) = self.pending.take() {
-            uplink_segment(topo, &s);
+            uplink_segment(topo, &mut self.ground, &s);
             sent += 1;
         }
         while !self.stopped && self.t_us < now_us + self.lead_us {
@@ -140,7 +195,7 @@ impl Feeder {
                     self.pending = Some(s);
                     return;
                 }
-                uplink_segment(topo, &s);
+                uplink_segment(topo, &mut self.ground, &s);
                 sent += 1;
             }
             if self.seg_start_us >= self.end_us {
@@ -156,23 +211,61 @@ impl Feeder {
     }
 }
 
-/// Sends one packet up the link: encoded (header, postcard, CRC32) as the ground does,
-/// handed to the deframer, and everything that follows routed.
-fn uplink_packet(topo: &mut SimFlight, body: Body) -> Result<(), String> {
-    let pkt = Packet::new(0, topo.bus.now, body);
-    let mut buf = [0u8; kernel::packet::MAX_PACKET];
-    let n = pkt.encode(&mut buf).map_err(|e| e.to_string())?;
-    let (c, mut ctx) = topo.deframer.split(&mut topo.bus);
-    c.on_bytes(&mut ctx, 0, buf.get(..n).unwrap_or_default());
+/// The in-process ground's sender: seals packets in authenticated uplink frames with the
+/// in-process link's key ([`LinkConfig::in_process`]), a sequence number counting from 1
+/// and the flight clock's time tag, as a ground station does.
+struct InProcessGround {
+    key: link::LinkKey,
+    seq: u64,
+    frame: link::FrameBuf,
+}
+
+impl InProcessGround {
+    fn new() -> Self {
+        Self {
+            key: LinkConfig::in_process().key,
+            seq: 0,
+            frame: link::FrameBuf::new(),
+        }
+    }
+}
+
+/// Hands one received frame to the secure uplink and routes everything that follows.
+pub fn uplink_frame(topo: &mut SimFlight, bytes: &[u8]) {
+    let (c, mut ctx) = topo.uplink.split(&mut topo.bus);
+    c.on_frame(&mut ctx, 0, bytes);
     topo.propagate();
+}
+
+/// Sends one packet (or, with `None`, a heartbeat) up the in-process link: encoded
+/// (header, postcard, CRC32) as the ground does, sealed in an authenticated frame, handed
+/// to the secure uplink, and everything that follows routed.
+fn uplink_packet(
+    topo: &mut SimFlight,
+    g: &mut InProcessGround,
+    body: Option<Body>,
+) -> Result<(), String> {
+    let mut buf = [0u8; kernel::packet::MAX_PACKET];
+    let n = match body {
+        Some(body) => Packet::new(0, topo.bus.now, body)
+            .encode(&mut buf)
+            .map_err(|e| e.to_string())?,
+        None => 0,
+    };
+    let t = topo.bus.now.as_micros();
+    g.seq += 1;
+    let payload = buf.get(..n).unwrap_or_default();
+    link::frame::seal(&g.key, link::Direction::Up, g.seq, t, payload, &mut g.frame)
+        .ok_or("packet too long for a frame")?;
+    uplink_frame(topo, &g.frame);
     Ok(())
 }
 
 /// One operator segment up the link: an uplink data product for the deframer's motion port
 /// (no command, so no response comes back down for it).
-fn uplink_segment(topo: &mut SimFlight, s: &Segment) {
+fn uplink_segment(topo: &mut SimFlight, g: &mut InProcessGround, s: &Segment) {
     if let Some(d) = teleop::encode_segment(MOTION_DATA_PORT, s) {
-        let _ = uplink_packet(topo, Body::Data(d));
+        let _ = uplink_packet(topo, g, Some(Body::Data(d)));
     }
 }
 
@@ -201,6 +294,7 @@ pub struct FlightRun {
     wall_s: f64,
     scenario: Scenario,
     options: Options,
+    transport: Option<Transport>,
     mode_slot: usize,
     ferr_slot: usize,
     desired_slot: usize,
@@ -282,9 +376,30 @@ impl FlightRun {
         let model = *hw.sim().nominal_model();
         let scaling = *hw.sim().scaling();
         let tool = *hw.sim().tool_mass();
+        let mut transport = None;
+        let mut link = LinkConfig::in_process();
+        if let Some(l) = &options.link {
+            let key = ground::keyfile::load(&l.key)?;
+            let persist = ground::keyfile::beside(&l.key, "flight-rx");
+            let floor = ground::keyfile::read_counter(&persist);
+            let now = ground::keyfile::unix_us();
+            link = LinkConfig {
+                key,
+                uplink_floor: floor,
+                downlink_first_seq: now,
+                utc_offset_us: now,
+            };
+            let end = ground::transport::LcmEnd::new(&l.url, &l.uplink, &l.downlink)?;
+            transport = Some(Transport {
+                end,
+                persist,
+                persisted: floor,
+            });
+        }
         let config = FlightConfig {
             tip_m: sc.sensor.tip_m,
             startup_sequence: startup_sequence(&sc, &options),
+            link,
             ..FlightConfig::new(hw, model, scaling, tool)
         };
         let mut topo = Box::new(SimFlight::build(config)?);
@@ -320,8 +435,14 @@ impl FlightRun {
             alpha_abs: Vec::with_capacity((seconds * 100.0) as usize + 2),
             ..Stats::default()
         };
+        let mut feeder = Feeder::new(&sc, options.link_lead_s, options.segment_s);
+        if options.link.as_ref().is_some_and(|l| !l.embedded_operator) {
+            feeder.stop();
+            feeder.next_beat_us = u64::MAX;
+        }
         Ok(Self {
-            feeder: Feeder::new(&sc, options.link_lead_s, options.segment_s),
+            transport,
+            feeder,
             topo,
             clock: SimClock::new(),
             stats,
@@ -353,7 +474,27 @@ impl FlightRun {
         let now = self.clock.now();
         let us = now.as_micros();
         self.feeder.feed(us, &mut self.topo);
+        self.topo.bus.now = now;
+        if let Some(t) = &mut self.transport {
+            let topo = &mut self.topo;
+            t.end
+                .recv(std::time::Duration::ZERO, MAX_RX_PER_TICK, &mut |b| {
+                    uplink_frame(topo, b)
+                });
+        }
         self.topo.tick(now);
+        while let Some(f) = self.topo.downlink.comp.pop() {
+            if let Some(t) = &mut self.transport {
+                t.end.send(&f);
+            }
+        }
+        if let Some(t) = &mut self.transport {
+            // Persist the highest accepted uplink number as soon as it moves.
+            let h = self.topo.uplink.comp.highest();
+            if h != t.persisted && ground::keyfile::write_counter(&t.persist, h).is_ok() {
+                t.persisted = h;
+            }
+        }
         if us % 10_000 == 0 {
             self.record(us);
         }
@@ -420,7 +561,7 @@ impl FlightRun {
     /// Runs to the end: in simulated time, or holding 1 kHz against the wall clock.
     pub fn run(&mut self) -> Option<kernel::svc::driver::DriverStats> {
         self.wall = std::time::Instant::now();
-        if self.options.realtime {
+        if self.options.realtime || self.options.link.is_some() {
             self.topo.timer = kernel::svc::driver::monotonic_ns;
             let remaining = self.end_us.saturating_sub(self.clock.now().as_micros()) / 1000;
             let cfg = kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1));
@@ -441,7 +582,11 @@ impl FlightRun {
             .map_err(|e| format!("{e:?}"))?;
         let step = seq.first().ok_or("no command")?;
         self.topo.bus.now = self.clock.now();
-        uplink_packet(&mut self.topo, Body::Command(step.cmd.clone()))
+        uplink_packet(
+            &mut self.topo,
+            &mut self.feeder.ground,
+            Some(Body::Command(step.cmd.clone())),
+        )
     }
 
     /// The simulated hardware (the test bed's: its truth, its faults).

@@ -20,17 +20,15 @@ use arm_driver::ArmDriver;
 use arm_io::ArmIo;
 use controller::HybridController;
 use ft_sensor::FtSensor;
-use kernel::component::{Ctx, PortNum};
-use kernel::packet::{Body, Packet};
 use kernel::svc::dispatcher::Dispatcher;
 use kernel::svc::event_log::EventLog;
 use kernel::svc::health::Health;
-use kernel::svc::link::{Deframer, Frame, Framer};
+use kernel::svc::link::{Deframer, Framer};
 use kernel::svc::param_db::ParamDb;
 use kernel::svc::rate_group::RateGroups;
 use kernel::svc::sequencer::Sequencer;
 use kernel::svc::tlm_chan::TlmChan;
-use kernel::{Component, ComponentKind, NoChannels, NoCommands, NoEvents, NoParams, Severity};
+use link::{DownlinkConfig, LinkKey, SecureDownlink, SecureUplink, UplinkConfig};
 use registration::component::RegistrationComponent;
 use teleop::TeleopPlayer;
 use wam::ArmHardware;
@@ -42,65 +40,7 @@ use wam::{Jr3Scaling, ToolMass};
 pub const MOTION_DATA_PORT: u8 = 0;
 
 /// The most distinct fault events the downlink keeps for the run summary.
-pub const MAX_FAULT_KINDS: usize = 32;
-
-/// The end of the downlink inside the deployment: in this closed-loop deployment the
-/// frames go nowhere, but the downlink counts them and notes every fault event (WARNING_HI
-/// or FATAL) that went down, for the run summary. A ground link (LCM) takes its place on
-/// a real link.
-#[derive(Debug, Default)]
-pub struct Downlink {
-    /// Frames sent down.
-    pub frames: u64,
-    /// Bytes sent down.
-    pub bytes: u64,
-    /// Fault events seen: (global event id, count).
-    pub faults: heapless::Vec<(u32, u32), MAX_FAULT_KINDS>,
-}
-
-impl Downlink {
-    /// Input port: one frame for the ground.
-    pub fn on_frame(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, f: &Frame) {
-        self.frames += 1;
-        self.bytes += f.len() as u64;
-        if let Ok(Packet {
-            body: Body::Event(e),
-            ..
-        }) = Packet::decode(f)
-        {
-            if e.severity <= Severity::WarningHi {
-                match self.faults.iter_mut().find(|x| x.0 == e.id) {
-                    Some(x) => x.1 += 1,
-                    None => {
-                        let _ = self.faults.push((e.id, 1));
-                    }
-                }
-            }
-        }
-    }
-}
-
-kernel::ports! {
-    impl Downlink {
-        sched [],
-        inputs {
-            /// One frame for the ground.
-            sync on_frame: Frame [1],
-        }
-        /// Output ports of the downlink end (none).
-        #[derive(Clone, Copy, Debug, PartialEq)]
-        outputs DownlinkOut {}
-    }
-}
-
-impl Component for Downlink {
-    const KIND: ComponentKind = ComponentKind::Passive;
-    type Out = DownlinkOut;
-    type Cmd = NoCommands;
-    type Event = NoEvents;
-    type Tlm = NoChannels;
-    type Param = NoParams;
-}
+pub const MAX_FAULT_KINDS: usize = link::downlink::MAX_FAULT_KINDS;
 
 kernel::topology! {
     /// The flight deployment of the robot.
@@ -137,11 +77,15 @@ kernel::topology! {
             rg: RateGroups = 0x0105_0000 {},
             health: Health = 0x0106_0000 { Ping[0] => teleop.ping_in[0] },
             framer: Framer = 0x0107_0000 { Frame[0] -> downlink.on_frame[0] },
+            uplink: SecureUplink = 0x010A_0000 {
+                Packet[0] -> deframer.on_frame[0],
+                Command[0] => cmd_disp.cmd_in[0],
+            },
             deframer: Deframer = 0x0108_0000 {
                 Command[0] -> cmd_disp.on_command[0],
                 Data[0] => teleop.seg_in[0],
             },
-            downlink: Downlink = 0x0109_0000 {},
+            downlink: SecureDownlink = 0x0109_0000 {},
         }
         services {
             dispatcher: cmd_disp,
@@ -152,11 +96,14 @@ kernel::topology! {
         }
         rate_groups(base_period_us = 1000) {
             1: [teleop, hw, arm, ft, ctrl, arm.actuate],
-            10: [reg, deframer, cmd_disp, seq],
-            100: [tlm_chan, health, evlog, framer, prm_db],
+            10: [reg, uplink, deframer, cmd_disp, seq],
+            100: [tlm_chan, health, evlog, framer, prm_db, downlink],
         }
     }
 }
+
+/// The commands the secure uplink sends on loss of signal: (instance, command name).
+pub const LOS_HOLD_COMMANDS: [(&str, &str); 2] = [("ctrl", "STOP"), ("teleop", "CLEAR")];
 
 /// What the flight deployment is built from: the hardware and the robot's configuration
 /// (its nominal model, the sensor's calibration and tool, the start-up sequence).
@@ -178,6 +125,34 @@ pub struct FlightConfig<H: ArmHardware> {
     /// The health service's watched ping ports (`0..n`) and the cycles without an answer
     /// that raise `PING_LATE`.
     pub health: (usize, u32),
+    /// The ground link: its key and the state that survives restarts.
+    pub link: LinkConfig,
+}
+
+/// The ground link's configuration (see `ground/LINK.md`).
+#[derive(Clone, Debug)]
+pub struct LinkConfig {
+    /// The link key (both directions).
+    pub key: LinkKey,
+    /// The highest uplink sequence number accepted before (persisted): refused from now.
+    pub uplink_floor: u64,
+    /// The first downlink sequence number (above every one sent before).
+    pub downlink_first_seq: u64,
+    /// The Unix time (microseconds) of flight time zero.
+    pub utc_offset_us: u64,
+}
+
+impl LinkConfig {
+    /// The closed loop's in-process link: a fixed key (no bus outside the process, so no
+    /// secret to keep), flight time zero at the Unix epoch, nothing persisted.
+    pub fn in_process() -> Self {
+        Self {
+            key: LinkKey::new(*b"in-process closed-loop link key!"),
+            uplink_floor: 0,
+            downlink_first_seq: 1,
+            utc_offset_us: 0,
+        }
+    }
 }
 
 impl<H: ArmHardware> FlightConfig<H> {
@@ -193,6 +168,7 @@ impl<H: ArmHardware> FlightConfig<H> {
             tip_m: 0.0,
             startup_sequence: String::new(),
             health: (1, 3),
+            link: LinkConfig::in_process(),
         }
     }
 }
@@ -214,6 +190,23 @@ impl<H: ArmHardware> Flight<H> {
         }
         let reg = RegistrationComponent::new().map_err(|e| format!("registration: {e:?}"))?;
         let model = config.model;
+        let op = |inst: &str, cmd: &str| {
+            Self::INSTANCES
+                .iter()
+                .find(|i| i.name == inst)
+                .and_then(|i| {
+                    i.commands
+                        .iter()
+                        .find(|c| kernel::dictionary::screaming(c.name) == cmd)
+                        .map(|c| i.base + c.local)
+                })
+                .ok_or_else(|| format!("no command {inst}.{cmd} for the loss-of-signal hold"))
+        };
+        let mut hold = heapless::Vec::new();
+        for (inst, cmd) in LOS_HOLD_COMMANDS {
+            let _ = hold.push(op(inst, cmd)?);
+        }
+        let l = config.link;
         Ok(Self::new(FlightParts {
             hw: ArmIo::new(config.hardware),
             arm: ArmDriver::new(model),
@@ -229,8 +222,18 @@ impl<H: ArmHardware> Flight<H> {
             rg: RateGroups::new(),
             health: Health::new(config.health.0, config.health.1),
             framer: Framer::new(),
+            uplink: SecureUplink::new(UplinkConfig {
+                key: l.key.clone(),
+                floor: l.uplink_floor,
+                utc_offset_us: l.utc_offset_us,
+                hold_opcodes: hold,
+            }),
             deframer: Deframer::new(),
-            downlink: Downlink::default(),
+            downlink: SecureDownlink::new(DownlinkConfig {
+                key: l.key,
+                first_seq: l.downlink_first_seq,
+                utc_offset_us: l.utc_offset_us,
+            }),
         }))
     }
 

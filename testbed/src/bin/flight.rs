@@ -3,20 +3,24 @@
 //! ```text
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
 //!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
+//!        [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]]
 //! flight dictionary             # the flight deployment's dictionary (no simulator entry)
 //! flight testbed-dictionary     # the test bed's: truth channels and fault kinds
 //! flight topology --dot         # the flight deployment drawn for Graphviz
 //! ```
 //!
+//! With `--link URL` the flight software talks to the ground over LCM (uplink frames on
+//! `FSW_UPLINK`, downlink frames on `FSW_DOWNLINK`, authenticated with the key file,
+//! default `link.key`), in real time; without it, the closed loop's in-process link.
 //! The last line printed is a JSON summary of the run.
 
 use testbed::SimFlight;
-use testbed::run::{Options, run};
+use testbed::run::{LinkOptions, Options, run};
 
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]\n       flight dictionary\n       flight testbed-dictionary\n       flight topology --dot"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human] [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]]\n       flight dictionary\n       flight testbed-dictionary\n       flight topology --dot"
     );
     std::process::exit(2)
 }
@@ -57,6 +61,9 @@ fn main() {
     let mut scenario = None;
     let mut opts = Options::new("");
     let mut human = false;
+    let mut link: Option<LinkOptions> = None;
+    let mut key = None;
+    let (mut up, mut down, mut embedded) = (None, None, false);
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -80,6 +87,26 @@ fn main() {
                 opts.vel_max_deg_s = Some(value(&args, i, "--vel-max-deg-s"));
                 i += 1;
             }
+            "--link" => {
+                link = Some(LinkOptions::new(
+                    &value::<String>(&args, i, "--link"),
+                    "link.key",
+                ));
+                i += 1;
+            }
+            "--key" => {
+                key = Some(value::<String>(&args, i, "--key"));
+                i += 1;
+            }
+            "--uplink" => {
+                up = Some(value::<String>(&args, i, "--uplink"));
+                i += 1;
+            }
+            "--downlink" => {
+                down = Some(value::<String>(&args, i, "--downlink"));
+                i += 1;
+            }
+            "--embedded-operator" => embedded = true,
             "--realtime" => opts.realtime = true,
             "--no-correction" => opts.correction = false,
             "--no-compensation" => opts.compensation = false,
@@ -94,6 +121,22 @@ fn main() {
     }
     let Some(scenario) = scenario else { usage() };
     opts.scenario = scenario.into();
+    if let Some(mut l) = link {
+        if let Some(k) = key {
+            l.key = k.into();
+        }
+        if let Some(u) = up {
+            l.uplink = u;
+        }
+        if let Some(d) = down {
+            l.downlink = d;
+        }
+        l.embedded_operator = embedded;
+        opts.link = Some(l);
+    } else if key.is_some() || up.is_some() || down.is_some() {
+        eprintln!("flight: --key, --uplink and --downlink need --link");
+        usage()
+    }
     match run(opts) {
         Ok(summary) => {
             if human {
