@@ -295,6 +295,7 @@ pub struct FlightRun {
     scenario: Scenario,
     options: Options,
     transport: Option<Transport>,
+    link_utc_offset_us: u64,
     mode_slot: usize,
     ferr_slot: usize,
     desired_slot: usize,
@@ -378,6 +379,7 @@ impl FlightRun {
         let tool = *hw.sim().tool_mass();
         let mut transport = None;
         let mut link = LinkConfig::in_process();
+        let mut link_utc_offset_us = 0;
         if let Some(l) = &options.link {
             let key = ground::keyfile::load(&l.key)?;
             let persist = ground::keyfile::beside(&l.key, "flight-rx");
@@ -389,6 +391,7 @@ impl FlightRun {
                 downlink_first_seq: now,
                 utc_offset_us: now,
             };
+            link_utc_offset_us = now;
             let end = ground::transport::LcmEnd::new(&l.url, &l.uplink, &l.downlink)?;
             transport = Some(Transport {
                 end,
@@ -441,6 +444,7 @@ impl FlightRun {
             feeder.next_beat_us = u64::MAX;
         }
         Ok(Self {
+            link_utc_offset_us,
             transport,
             feeder,
             topo,
@@ -587,6 +591,25 @@ impl FlightRun {
             &mut self.feeder.ground,
             Some(Body::Command(step.cmd.clone())),
         )
+    }
+
+    /// The flight clock in Unix time (microseconds): the time tag a ground's frame should
+    /// carry now.
+    pub fn link_utc_us(&self) -> u64 {
+        self.link_utc_offset_us
+            .saturating_add(self.clock.now().as_micros())
+    }
+
+    /// A publisher into the flight's LCM bus (link mode), for an in-process ground.
+    pub fn uplink_publisher(&self) -> Option<lcm::Publisher> {
+        self.transport.as_ref().and_then(|t| t.end.publisher().ok())
+    }
+
+    /// Sends the downlink through `p` (link mode; in process: the ground's memq bus).
+    pub fn set_downlink_publisher(&mut self, p: lcm::Publisher) {
+        if let Some(t) = &mut self.transport {
+            t.end.set_publisher(p);
+        }
     }
 
     /// The simulated hardware (the test bed's: its truth, its faults).

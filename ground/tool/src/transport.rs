@@ -45,6 +45,11 @@ impl LcmEnd {
         })
     }
 
+    /// Sends through `tx` from now on (in process: a peer's memq publisher).
+    pub fn set_publisher(&mut self, tx: Publisher) {
+        self.tx = tx;
+    }
+
     /// A publisher into this end's bus (for an in-process peer).
     pub fn publisher(&self) -> Result<Publisher, String> {
         self.lcm.publisher().map_err(|e| e.to_string())
