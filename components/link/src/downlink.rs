@@ -145,14 +145,11 @@ impl SecureDownlink {
 
     /// Input: one packet from the framer.
     pub fn on_frame(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, f: &Frame) {
-        // The packet kind is the header's second byte (postcard: version, then kind).
-        let kind = f.get(1).copied();
-        if kind == Some(PacketKind::Event as u8) {
-            if let Ok(Packet {
+        let tlm = match Packet::decode(f) {
+            Ok(Packet {
                 body: Body::Event(e),
                 ..
-            }) = Packet::decode(f)
-            {
+            }) => {
                 if e.severity <= Severity::WarningHi {
                     match self.faults.iter_mut().find(|x| x.0 == e.id) {
                         Some(x) => x.1 = x.1.saturating_add(1),
@@ -161,9 +158,12 @@ impl SecureDownlink {
                         }
                     }
                 }
+                false
             }
-        }
-        let r = if kind == Some(PacketKind::Telemetry as u8) {
+            Ok(p) => p.header.kind == PacketKind::Telemetry,
+            Err(_) => false,
+        };
+        let r = if tlm {
             self.tlm.push_back(f.clone()).map_err(|_| 2)
         } else {
             self.hi.push_back(f.clone()).map_err(|_| 1)
