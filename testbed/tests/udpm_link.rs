@@ -1,0 +1,162 @@
+//! The ground link across processes over udpm: the flight software (`flight --link`), the
+//! relay (`ground relay`, 1.0 s up, 1.5 s down) and the ground (`ground cmd`, `ground
+//! monitor --plain`) as separate processes on two LCM buses. A command's round trip
+//! through the relay equals the two delays within 20 ms; a bad command exits non-zero; the
+//! monitor decodes the downlink by name. Runs only inside a private network namespace
+//! (`scripts/netns.sh cargo test -p testbed --offline`).
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+fn require_netns() {
+    let dev = std::fs::read_to_string("/proc/self/net/dev").unwrap();
+    let ifaces: Vec<&str> = dev
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split(':').next())
+        .map(str::trim)
+        .collect();
+    assert!(
+        ifaces.iter().all(|i| *i == "lo"),
+        "udpm tests must run inside a private network namespace: scripts/netns.sh cargo test -p testbed --offline ({ifaces:?})"
+    );
+}
+
+/// The `ground` binary, next to `flight` (built on demand if the workspace was not).
+fn ground_bin() -> PathBuf {
+    let flight = PathBuf::from(env!("CARGO_BIN_EXE_flight"));
+    let g = flight.with_file_name("ground");
+    if !g.exists() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let profile_release = flight
+            .parent()
+            .and_then(|p| p.file_name())
+            .is_some_and(|n| n == "release");
+        let mut c = Command::new(cargo);
+        c.args(["build", "--offline", "-p", "ground", "--bin", "ground"]);
+        if profile_release {
+            c.arg("--release");
+        }
+        assert!(
+            c.status().unwrap().success(),
+            "could not build the ground binary"
+        );
+    }
+    g
+}
+
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
+    require_netns();
+    let ground = ground_bin();
+    let dir = std::env::temp_dir().join(format!("fsw-udpm-link-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let key = dir.join("link.key");
+    assert!(
+        Command::new(&ground)
+            .arg("keygen")
+            .arg(&key)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let g_url = "udpm://239.255.76.67:7741?ttl=0&recv_buf_size=2097152";
+    let f_url = "udpm://239.255.76.67:7742?ttl=0&recv_buf_size=2097152";
+    let scenario = testbed::run::scenario_dir().join("correction_14.toml");
+    let _flight = Kill(
+        Command::new(env!("CARGO_BIN_EXE_flight"))
+            .args(["--sim"])
+            .arg(&scenario)
+            .args(["--seconds", "30", "--link", f_url, "--key"])
+            .arg(&key)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let _relay = Kill(
+        Command::new(&ground)
+            .args([
+                "relay",
+                "--ground",
+                g_url,
+                "--flight",
+                f_url,
+                "--up-delay",
+                "1.0",
+                "--down-delay",
+                "1.5",
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let cmd = |args: &[&str]| {
+        let o = Command::new(&ground)
+            .args(["--link", g_url, "--key"])
+            .arg(&key)
+            .arg("cmd")
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).to_string(),
+        )
+    };
+    // Two successive processes with the same key: both accepted.
+    for _ in 0..2 {
+        let (code, out) = cmd(&["cmd_disp.NOOP", "--timeout", "8"]);
+        assert_eq!(code, Some(0), "ground cmd failed: {out}");
+        let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        assert_eq!(j["status"], "OK");
+        let rtt = j["round_trip_s"].as_f64().unwrap();
+        assert!(
+            (rtt - 2.5).abs() < 0.020,
+            "round trip {rtt} s, not 2.5 s within 20 ms"
+        );
+    }
+    // A command the flight refuses (out of range) exits non-zero with its status.
+    let (code, out) = cmd(&["reg.VEL_MAX_DEG_S_PRM_SET", "1000", "--timeout", "8"]);
+    assert_ne!(code, Some(0), "{out}");
+    assert!(out.contains("VALIDATION_ERROR"), "{out}");
+    // The monitor decodes the downlink by name.
+    let o = Command::new(&ground)
+        .args(["--link", g_url, "--key"])
+        .arg(&key)
+        .args(["monitor", "--plain", "--seconds", "2.5"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(
+        lines
+            .iter()
+            .any(|l| l["type"] == "telemetry" && l["name"] == "arm.Q"),
+        "{text}"
+    );
+    assert!(
+        lines.iter().any(|l| l["type"] == "telemetry"
+            && l["name"] == "uplink.ACCEPTED"
+            && l["value"].as_f64() >= Some(2.0)),
+        "{text}"
+    );
+    // The flight kept the highest accepted number beside the key.
+    let persisted = ground::keyfile::read_counter(&ground::keyfile::beside(&key, "flight-rx"));
+    assert!(persisted > 0);
+}
