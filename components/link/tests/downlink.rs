@@ -147,5 +147,7 @@ fn a_budget_too_small_for_the_stream_drops_and_counts_by_reason() {
         h.invoke(|c, ctx| c.on_frame(ctx, 0, &response(7)));
     }
     assert!(h.comp.drops()[2] > 0);
-    assert_eq!(h.tlm("DROP_TX_FULL"), Some(Value::U32(h.comp.drops()[2])));
+    h.advance_us(100_000);
+    h.schedule();
+    assert_eq!(h.tlm("DropTxFull"), Some(Value::U32(h.comp.drops()[2])));
 }
