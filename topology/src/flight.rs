@@ -15,6 +15,13 @@
 //! deframer routes from its data port [`MOTION_DATA_PORT`] to the teleop player's async
 //! input. Not the `QUEUE_SEGMENT` command: at 50 segments per second its responses would
 //! fill the downlink and the dispatcher's queue for nothing.
+//!
+//! The ground link (`components/link`, `ground/LINK.md`): every uplink frame goes through
+//! the secure uplink (`uplink`: key id, MAC, freshness, anti-replay; refused frames counted
+//! by reason, loss of signal holds with `ctrl.STOP` and `teleop.CLEAR`) to the deframer;
+//! the framer's packets go to the secure downlink (`downlink`: responses and events before
+//! telemetry, within a byte budget, sealed) whose transmit queue the transport drains. The
+//! transport itself (LCM) is the runner's, outside the deployment.
 
 use arm_driver::ArmDriver;
 use arm_io::ArmIo;
