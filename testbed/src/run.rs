@@ -134,7 +134,7 @@ struct Feeder {
 }
 
 impl Feeder {
-    fn new(sc: &Scenario, lead_s: f64, seg_s: f64) -> Self {
+    fn new(sc: &Scenario, lead_s: f64, seg_s: f64, link: &LinkConfig) -> Self {
         let total: f64 = sc.operator.segment.iter().map(|s| s.duration_s).sum();
         let start_us = (sc.operator.start_s * 1e6).round() as u64;
         Self {
@@ -149,7 +149,7 @@ impl Feeder {
             seg_start_us: start_us,
             pending: None,
             stopped: false,
-            ground: InProcessGround::new(),
+            ground: InProcessGround::new(link),
             next_beat_us: 0,
         }
     }
@@ -217,14 +217,18 @@ impl Feeder {
 struct InProcessGround {
     key: link::LinkKey,
     seq: u64,
+    utc_offset_us: u64,
     frame: link::FrameBuf,
 }
 
 impl InProcessGround {
-    fn new() -> Self {
+    /// The ground of the link `l`: its key, sequence numbers above the flight's floor,
+    /// time tags on the flight clock in Unix time.
+    fn new(l: &LinkConfig) -> Self {
         Self {
-            key: LinkConfig::in_process().key,
-            seq: 0,
+            key: l.key.clone(),
+            seq: l.uplink_floor.max(l.utc_offset_us),
+            utc_offset_us: l.utc_offset_us,
             frame: link::FrameBuf::new(),
         }
     }
@@ -252,7 +256,7 @@ fn uplink_packet(
             .map_err(|e| e.to_string())?,
         None => 0,
     };
-    let t = topo.bus.now.as_micros();
+    let t = topo.bus.now.as_micros().saturating_add(g.utc_offset_us);
     g.seq += 1;
     let payload = buf.get(..n).unwrap_or_default();
     link::frame::seal(&g.key, link::Direction::Up, g.seq, t, payload, &mut g.frame)
@@ -399,6 +403,7 @@ impl FlightRun {
                 persisted: floor,
             });
         }
+        let feeder_link = link.clone();
         let config = FlightConfig {
             tip_m: sc.sensor.tip_m,
             startup_sequence: startup_sequence(&sc, &options),
@@ -438,7 +443,7 @@ impl FlightRun {
             alpha_abs: Vec::with_capacity((seconds * 100.0) as usize + 2),
             ..Stats::default()
         };
-        let mut feeder = Feeder::new(&sc, options.link_lead_s, options.segment_s);
+        let mut feeder = Feeder::new(&sc, options.link_lead_s, options.segment_s, &feeder_link);
         if options.link.as_ref().is_some_and(|l| !l.embedded_operator) {
             feeder.stop();
             feeder.next_beat_us = u64::MAX;
@@ -739,6 +744,7 @@ impl FlightRun {
             "events": sev,
             "dropped": self.topo.bus.total_dropped(),
             "frames_down": self.topo.downlink.comp.frames,
+            "bytes_down": self.topo.downlink.comp.bytes,
         })
     }
 }

@@ -13,7 +13,7 @@ use ground::delay::{DelayConfig, DelayLine};
 use kernel::packet::{Body, Packet};
 use lcm::Lcm;
 use link::{LinkKey, Reject};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use testbed::run::{FlightRun, LinkOptions, Options, scenario_dir};
 
@@ -26,7 +26,7 @@ fn key_file(name: &str) -> PathBuf {
     p
 }
 
-fn flight(key: &PathBuf) -> FlightRun {
+fn flight(key: &Path) -> FlightRun {
     let mut o = Options::new(scenario_dir().join("correction_14.toml"));
     o.link = Some(LinkOptions::new("memq://", key));
     FlightRun::new(o).unwrap()
@@ -48,7 +48,7 @@ struct Ground {
 }
 
 impl Ground {
-    fn new(run: &mut FlightRun, key: &PathBuf, up: DelayConfig, down: DelayConfig) -> Self {
+    fn new(run: &mut FlightRun, key: &Path, up: DelayConfig, down: DelayConfig) -> Self {
         let key = ground::keyfile::load(key).unwrap();
         let mut bus = Lcm::new("memq://").unwrap();
         bus.subscribe("FSW_DOWNLINK").unwrap();
@@ -432,4 +432,22 @@ fn a_motion_stream_duplicated_reordered_and_thinned_moves_smoothly_and_holds_whe
         rej as u64, g.upl.stats.duplicated,
         "only the duplicates are refused (as replays)"
     );
+}
+
+#[test]
+fn the_embedded_operator_over_a_keyed_link_is_accepted_and_moves_the_arm() {
+    let key = key_file("embedded");
+    let mut o = Options::new(scenario_dir().join("correction_14.toml"));
+    let mut l = LinkOptions::new("memq://", &key);
+    l.embedded_operator = true;
+    o.link = Some(l);
+    let mut run = FlightRun::new(o).unwrap();
+    run.run_until(8.0);
+    let rej: u32 = Reject::ALL
+        .iter()
+        .map(|r| run.topo.uplink.comp.rejected(*r))
+        .sum();
+    assert_eq!(rej, 0);
+    assert!(run.tlm("deframer.DATA_PRODUCTS").unwrap().as_f64() > 100.0);
+    assert!(run.tlm("ctrl.CUT_DISTANCE").unwrap().as_f64() > 0.01);
 }
