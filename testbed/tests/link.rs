@@ -451,3 +451,58 @@ fn the_embedded_operator_over_a_keyed_link_is_accepted_and_moves_the_arm() {
     assert!(run.tlm("deframer.DATA_PRODUCTS").unwrap().as_f64() > 100.0);
     assert!(run.tlm("ctrl.CUT_DISTANCE").unwrap().as_f64() > 0.01);
 }
+
+#[test]
+fn arbitrary_bytes_and_mutated_frames_on_the_uplink_never_reach_the_dispatcher() {
+    let key = key_file("fuzz");
+    let mut run = flight(&key);
+    let mut g = Ground::new(
+        &mut run,
+        &key,
+        DelayConfig::delay(0.0),
+        DelayConfig::delay(0.0),
+    );
+    g.run_until(&mut run, 0.3, |_, _| {});
+    let base = dispatched(&run);
+    let valid = g.frame(&run, Some(cmd("ctrl.STOP", &[], 9)));
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    let n = 3000;
+    for i in 0..n {
+        let bytes: Vec<u8> = if i % 2 == 0 {
+            let len = (rnd() % 700) as usize;
+            (0..len).map(|_| rnd() as u8).collect()
+        } else {
+            // A valid frame with one to four bytes changed, or cut short.
+            let mut f = valid.clone();
+            for _ in 0..1 + rnd() % 4 {
+                let at = (rnd() as usize) % f.len();
+                f[at] ^= 1 + (rnd() % 255) as u8;
+            }
+            if rnd() % 4 == 0 {
+                f.truncate((rnd() as usize) % f.len());
+            }
+            f
+        };
+        g.send_raw(&run, &bytes);
+        // No more than the flight takes per cycle (MAX_RX_PER_TICK): nothing lost on the way.
+        if i % 10 == 0 {
+            let t = run.time_s() + 0.001;
+            g.run_until(&mut run, t, |_, _| {});
+        }
+    }
+    let t = run.time_s() + 0.05;
+    g.run_until(&mut run, t, |_, _| {});
+    let rej: u32 = Reject::ALL
+        .iter()
+        .map(|r| run.topo.uplink.comp.rejected(*r))
+        .sum();
+    assert_eq!(rej, n, "every one refused");
+    assert_eq!(run.topo.uplink.comp.accepted(), 0);
+    assert_eq!(dispatched(&run), base);
+}
