@@ -132,6 +132,15 @@ fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
     let (code, out) = cmd(&["reg.VEL_MAX_DEG_S_PRM_SET", "1000", "--timeout", "8"]);
     assert_ne!(code, Some(0), "{out}");
     assert!(out.contains("VALIDATION_ERROR"), "{out}");
+    // Heartbeats keep the link up (another sender with the same key, beside the monitor).
+    let _beat = Kill(
+        Command::new(&ground)
+            .args(["--link", g_url, "--key"])
+            .arg(&key)
+            .args(["heartbeat", "--period", "0.25", "--seconds", "4"])
+            .spawn()
+            .unwrap(),
+    );
     // The monitor decodes the downlink by name.
     let o = Command::new(&ground)
         .args(["--link", g_url, "--key"])

@@ -4,6 +4,7 @@
 //! ground keygen FILE
 //! ground --link URL --key FILE [--uplink CH] [--downlink CH] cmd NAME [ARG ...] [--timeout S]
 //! ground --link URL --key FILE [--uplink CH] [--downlink CH] monitor --plain [--seconds S]
+//! ground --link URL --key FILE [--uplink CH] [--downlink CH] heartbeat [--period S] [--seconds S]
 //! ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S]
 //!        [--loss P] [--dup P] [--reorder P] [--seed N]
 //! ```
@@ -23,7 +24,7 @@ use std::time::{Duration, Instant};
 
 fn usage() -> ! {
     eprintln!(
-        "usage: ground keygen FILE\n       ground --link URL --key FILE cmd NAME [ARG ...]\n       ground --link URL --key FILE monitor --plain [--seconds S]\n       ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S] [--loss P] [--dup P] [--reorder P] [--seed N]"
+        "usage: ground keygen FILE\n       ground --link URL --key FILE cmd NAME [ARG ...]\n       ground --link URL --key FILE monitor --plain [--seconds S]\n       ground --link URL --key FILE heartbeat [--period S] [--seconds S]\n       ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S] [--loss P] [--dup P] [--reorder P] [--seed N]"
     );
     std::process::exit(2)
 }
@@ -66,7 +67,7 @@ fn main() {
             }
         }
         Some("relay") => relay(rest.get(1..).unwrap_or_default()),
-        Some(c @ ("cmd" | "monitor")) => {
+        Some(c @ ("cmd" | "monitor" | "heartbeat")) => {
             let (Some(url), Some(kp)) = (link, key) else {
                 fail("cmd and monitor need --link URL and --key FILE")
             };
@@ -144,6 +145,31 @@ fn cmd(
             })
         }
         None => fail(format!("{name}: no response within {timeout} s")),
+    }
+}
+
+/// Sends an empty authenticated uplink frame every period: keeps the flight's link up
+/// (no loss of signal) while nothing else goes up.
+fn heartbeat(args: &[String], key: &link::LinkKey, kp: &std::path::Path, end: &mut LcmEnd) {
+    let (mut period, mut seconds) = (1.0f64, f64::INFINITY);
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--period" => period = num(args.get(i + 1), "--period"),
+            "--seconds" => seconds = num(args.get(i + 1), "--seconds"),
+            _ => usage(),
+        }
+        i += 2;
+    }
+    let mut seq = TxSeq::open(kp);
+    let t0 = Instant::now();
+    let mut f = link::FrameBuf::new();
+    while t0.elapsed().as_secs_f64() < seconds {
+        let n = seq.take().unwrap_or_else(|e| fail(e));
+        if link::frame::seal(key, link::Direction::Up, n, unix_us(), &[], &mut f).is_some() {
+            end.send(&f);
+        }
+        std::thread::sleep(Duration::from_secs_f64(period.max(0.01)));
     }
 }
 
