@@ -137,7 +137,7 @@ fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
         Command::new(&ground)
             .args(["--link", g_url, "--key"])
             .arg(&key)
-            .args(["heartbeat", "--period", "0.25", "--seconds", "4"])
+            .args(["heartbeat", "--period", "0.25", "--seconds", "5"])
             .spawn()
             .unwrap(),
     );
@@ -145,7 +145,7 @@ fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
     let o = Command::new(&ground)
         .args(["--link", g_url, "--key"])
         .arg(&key)
-        .args(["monitor", "--plain", "--seconds", "2.5"])
+        .args(["monitor", "--plain", "--seconds", "4"])
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
@@ -159,12 +159,19 @@ fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
             .any(|l| l["type"] == "telemetry" && l["name"] == "arm.Q"),
         "{text}"
     );
-    assert!(
-        lines.iter().any(|l| l["type"] == "telemetry"
-            && l["name"] == "uplink.ACCEPTED"
-            && l["value"].as_f64() >= Some(2.0)),
-        "{text}"
-    );
+    // Three commands, then heartbeats every 0.25 s (1 s up, seen 1.5 s later): more
+    // accepted than the commands alone.
+    // The latest value of a channel in the monitor's output.
+    let tlm = |name: &str| {
+        lines
+            .iter()
+            .filter(|l| l["type"] == "telemetry" && l["name"] == name)
+            .filter_map(|l| l["value"].as_f64())
+            .last()
+            .unwrap_or(f64::NAN)
+    };
+    assert!(tlm("uplink.ACCEPTED") >= 5.0, "{text}");
+    assert!(tlm("uplink.LAST_FRAME_AGE") < 1.0, "{text}");
     // The flight kept the highest accepted number beside the key.
     let persisted = ground::keyfile::read_counter(&ground::keyfile::beside(&key, "flight-rx"));
     assert!(persisted > 0);

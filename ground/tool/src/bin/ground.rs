@@ -82,6 +82,8 @@ fn main() {
                     &mut end,
                     &mut rx,
                 )
+            } else if c == "heartbeat" {
+                heartbeat(rest.get(1..).unwrap_or_default(), &k, &kp, &mut end)
             } else {
                 monitor(rest.get(1..).unwrap_or_default(), &mut end, &mut rx)
             }
