@@ -165,9 +165,9 @@ fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
     let tlm = |name: &str| {
         lines
             .iter()
+            .rev()
             .filter(|l| l["type"] == "telemetry" && l["name"] == name)
-            .filter_map(|l| l["value"].as_f64())
-            .last()
+            .find_map(|l| l["value"].as_f64())
             .unwrap_or(f64::NAN)
     };
     assert!(tlm("uplink.ACCEPTED") >= 5.0, "{text}");
