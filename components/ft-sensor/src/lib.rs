@@ -215,15 +215,17 @@ impl FtSensor {
     /// A sensor with this count scaling, tool (mass and centre of mass along the sensor z)
     /// and tip distance along the sensor z (m), zero bias, the parameters' defaults.
     pub fn new(scaling: Jr3Scaling, tool: ToolMass, tip_m: f64) -> Self {
-        let filter = LowPass::new(Order::First, DEFAULT_CUTOFF_HZ, CYCLE_S)
+        let d = FtSensorParams::DEFAULTS;
+        let order = Self::order_of(d.filter_order).unwrap_or(Order::First);
+        let filter = LowPass::new(order, d.filter_cutoff_hz, CYCLE_S)
             .unwrap_or_else(|| LowPass::passthrough(CYCLE_S));
         Self {
             scaling,
             tool,
             tip_m,
             r_cs: ToolTransform::r_sensor_cutter().transpose(),
-            stale_limit: 5,
-            tare_cycles: 500,
+            stale_limit: d.stale_cycles,
+            tare_cycles: d.tare_cycles,
             counts: FtCounts {
                 counts: [0.0; N_CH],
                 saturated: [false; N_CH],

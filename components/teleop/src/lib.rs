@@ -133,6 +133,15 @@ pub fn encode_segment(port: u8, s: &Segment) -> Option<DataPacket> {
     DataPacket::new(port, bytes)
 }
 
+/// A duration in seconds (a parameter, checked against its range: 0.05 ..= 30 s) as
+/// microseconds.
+fn seconds_to_us(s: f64) -> u64 {
+    // In range by the parameter's declaration; a negative or NaN value reads as 0.
+    #[allow(clippy::cast_possible_truncation)]
+    let us = (s * 1e6).round().max(0.0) as u64;
+    us
+}
+
 /// The teleop player.
 #[derive(Debug)]
 pub struct TeleopPlayer {
@@ -159,6 +168,7 @@ impl Default for TeleopPlayer {
 impl TeleopPlayer {
     /// A player with an empty buffer, holding, with the default parameters.
     pub fn new() -> Self {
+        let d = TeleopParams::DEFAULTS;
         Self {
             seg_in: AsyncPort::new(),
             ping_in: AsyncPort::new(),
@@ -166,9 +176,9 @@ impl TeleopPlayer {
             playing: false,
             last_motion_us: 0,
             dropped: 0,
-            timeout_us: 1_000_000,
-            max_speed: 0.05,
-            max_yaw: 0.5,
+            timeout_us: seconds_to_us(d.timeout_s),
+            max_speed: d.max_speed,
+            max_yaw: d.max_yaw_rate,
         }
     }
 
@@ -337,7 +347,7 @@ impl Component for TeleopPlayer {
 
     fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: TeleopParam) -> Result<(), CmdStatus> {
         match p {
-            TeleopParam::TimeoutS(s) => self.timeout_us = (s * 1e6).round() as u64,
+            TeleopParam::TimeoutS(s) => self.timeout_us = seconds_to_us(s),
             TeleopParam::MaxSpeed(v) => self.max_speed = v,
             TeleopParam::MaxYawRate(w) => self.max_yaw = w,
         }
