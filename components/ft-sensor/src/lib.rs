@@ -44,8 +44,6 @@ use model::{COUNTS_FULL_SCALE, Jr3Scaling, ToolMass, ToolTransform};
 
 /// The component's cycle (s): it runs in the 1 kHz rate group.
 pub const CYCLE_S: f64 = 1e-3;
-/// The cutoff before any parameter or command sets one (Hz).
-pub const DEFAULT_CUTOFF_HZ: f64 = 30.0;
 
 kernel::commands! {
     /// Commands of the F/T sensor.
