@@ -41,11 +41,42 @@ pub fn instances() -> &'static [InstanceDef] {
 /// A command by name and arguments, encoded (sequence number `seq`).
 pub fn encode_command(name: &str, args: &[String], seq: u32) -> Result<CommandPacket, String> {
     let line = format!("R0 {name} {}\n", args.join(" "));
-    let s =
-        kernel::svc::sequencer::parse(&line, instances()).map_err(|e| format!("{name}: {e:?}"))?;
+    let s = kernel::svc::sequencer::parse(&line, instances()).map_err(|e| describe(name, &e))?;
     let mut cmd = s.first().ok_or("no command")?.cmd.clone();
+    check_ranges(name, args, cmd.opcode)?;
     cmd.seq = seq;
     Ok(cmd)
+}
+
+/// Refuses, before anything is sent, an argument outside the range the dictionary
+/// declares for it, naming the argument and its range (the flight side would answer
+/// VALIDATION_ERROR a round trip later).
+fn check_ranges(name: &str, args: &[String], opcode: u32) -> Result<(), String> {
+    let Some(def) = instances().iter().find_map(|i| {
+        i.commands
+            .iter()
+            .find(|c| opcode.checked_sub(i.base) == Some(c.local))
+    }) else {
+        return Ok(());
+    };
+    for (a, text) in def.args.iter().zip(args) {
+        let (Some((lo, hi)), Ok(v)) = (a.range, text.parse::<f64>()) else {
+            continue;
+        };
+        let (lo, hi) = (lo.as_f64(), hi.as_f64());
+        if !(lo..=hi).contains(&v) {
+            let unit = if a.unit.is_empty() {
+                String::new()
+            } else {
+                format!(" {}", a.unit)
+            };
+            return Err(format!(
+                "{name}: argument {} = {text} is outside its range {lo} ..= {hi}{unit}",
+                a.name
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// An uplink frame carrying one packet.
@@ -198,5 +229,32 @@ impl DownlinkReceiver {
                 Err(e)
             }
         }
+    }
+}
+
+/// A readable reason why `name` and its arguments do not make a command of the dictionary.
+fn describe(name: &str, e: &kernel::svc::sequencer::SeqError) -> String {
+    use kernel::svc::sequencer::SeqErrorKind as K;
+    match e.kind {
+        K::UnknownInstance => format!("{name}: no such instance in the flight dictionary"),
+        K::UnknownCommand => format!("{name}: no such command in the flight dictionary"),
+        K::BadArg => format!("{name}: an argument does not parse as its type"),
+        K::ArgCount => format!("{name}: wrong number of arguments"),
+        K::ArgsTooLong => format!("{name}: the arguments are too long for one command"),
+        ref other => format!("{name}: {other:?}"),
+    }
+}
+
+#[cfg(test)]
+mod range_tests {
+    use super::*;
+
+    #[test]
+    fn an_argument_outside_its_declared_range_is_refused_before_sending_naming_it() {
+        let e = encode_command("ctrl.SET_FORCE", &["500".into()], 1).unwrap_err();
+        assert!(e.contains("force_n") && e.contains("0 ..= 150 N"), "{e}");
+        assert!(encode_command("ctrl.SET_FORCE", &["5".into()], 1).is_ok());
+        let e = encode_command("ctrl.NOPE", &[], 1).unwrap_err();
+        assert!(e.contains("no such command"), "{e}");
     }
 }

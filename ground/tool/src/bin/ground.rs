@@ -196,16 +196,24 @@ fn monitor(args: &[String], end: &mut LcmEnd, rx: &mut DownlinkReceiver) {
     let t0 = Instant::now();
     let mut next_status = t0 + Duration::from_secs(1);
     let mut last_rej = [0u64; 6];
-    while t0.elapsed().as_secs_f64() < seconds {
+    // A closed stdout (`monitor --plain | head`) ends the monitor quietly.
+    let out = std::cell::Cell::new(true);
+    let emit = |v: serde_json::Value| {
+        use std::io::Write;
+        if out.get() && writeln!(std::io::stdout().lock(), "{v}").is_err() {
+            out.set(false);
+        }
+    };
+    while t0.elapsed().as_secs_f64() < seconds && out.get() {
         end.recv(Duration::from_millis(20), 256, &mut |b| match rx.open(b, unix_us()) {
             Ok(Some(p)) => match &p.body {
                 Body::Telemetry(_) => {
                     let j = packet_json(&p);
                     for e in j["entries"].as_array().into_iter().flatten() {
-                        println!("{}", json!({"type": "telemetry", "name": e["name"], "time_s": e["time_s"], "value": e["value"]}));
+                        emit(json!({"type": "telemetry", "name": e["name"], "time_s": e["time_s"], "value": e["value"]}));
                     }
                 }
-                _ => println!("{}", packet_json(&p)),
+                _ => emit(packet_json(&p)),
             },
             Ok(None) => {}
             Err(_) => {}
@@ -221,9 +229,8 @@ fn monitor(args: &[String], end: &mut LcmEnd, rx: &mut DownlinkReceiver) {
                 .map(|r| (r.name().to_string(), json!(rx.rejected[r.index()])))
                 .collect();
             if !up || rx.rejected != last_rej {
-                println!(
-                    "{}",
-                    json!({"type": "link", "up": up, "last_frame_age_s": age, "accepted": rx.accepted, "rejected": rej})
+                emit(
+                    json!({"type": "link", "up": up, "last_frame_age_s": age, "accepted": rx.accepted, "rejected": rej}),
                 );
             }
             last_rej = rx.rejected;
