@@ -29,6 +29,10 @@
 //! A fault latches: the driver holds until `ENABLE` clears it (refused while the feedback is
 //! still bad). Nothing here allocates, panics or loops without bound.
 
+// An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
+// the run path: each one left is allowed where it is, with the reason it cannot fail.
+#![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
+
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
 use kernel::{CmdStatus, Component, ComponentKind, Pose, Quat, Vec3};
 use wam::{ArmState, JointCmd, JointFeedback, JointTarget, Joints, N_JOINTS, all_finite};
@@ -231,6 +235,11 @@ fn limit(x: f64, lo: f64, hi: f64) -> f64 {
     x.max(lo).min(hi)
 }
 
+/// The soft limits `(lo, hi)` of a joint: its limits narrowed by `margin` on each side.
+fn soft(l: &model::JointLimit, margin: f64) -> (f64, f64) {
+    (l.min + margin, l.max - margin)
+}
+
 impl ArmDriver {
     /// A driver for an arm described by `model` (limits and kinematics), disabled, with the
     /// parameters' defaults.
@@ -308,7 +317,7 @@ impl ArmDriver {
     /// The current soft limits `(lower, upper)` of joint `i` (0-based).
     pub fn soft_limits(&self, i: usize) -> (f64, f64) {
         match self.model.limits.get(i) {
-            Some(l) => (l.min + self.margin, l.max - self.margin),
+            Some(l) => soft(l, self.margin),
             None => (0.0, 0.0),
         }
     }
@@ -418,21 +427,22 @@ impl ArmDriver {
     /// being clamped.
     fn clamp_target(&mut self, ctx: &mut Ctx<'_, Self>) -> Joints {
         let mut g = self.target.q;
-        for (i, gi) in g.iter_mut().enumerate() {
-            let (lo, hi) = self.soft_limits(i);
+        // Joints are numbered 1..7 in the event (seven joints: no overflow of `1u8..`).
+        for (((gi, l), clamped), joint) in g
+            .iter_mut()
+            .zip(&self.model.limits)
+            .zip(self.clamped.iter_mut())
+            .zip(1u8..)
+        {
+            let (lo, hi) = soft(l, self.margin);
             let want = *gi;
             let c = limit(want, lo, hi);
             let hit = c != want;
-            if hit && !self.clamped[i] {
+            if hit && !*clamped {
                 self.limit_hits = self.limit_hits.saturating_add(1);
-                ctx.event(ArmDriverEvent::JointLimit {
-                    joint: (i + 1) as u8,
-                    q: want,
-                });
+                ctx.event(ArmDriverEvent::JointLimit { joint, q: want });
             }
-            if let Some(f) = self.clamped.get_mut(i) {
-                *f = hit;
-            }
+            *clamped = hit;
             *gi = c;
         }
         g
@@ -454,8 +464,8 @@ impl ArmDriver {
 
     fn clamp_hold(&self) -> Joints {
         let mut g = self.q_hold;
-        for (i, x) in g.iter_mut().enumerate() {
-            let (lo, hi) = self.soft_limits(i);
+        for (x, l) in g.iter_mut().zip(&self.model.limits) {
+            let (lo, hi) = soft(l, self.margin);
             *x = limit(*x, lo, hi);
         }
         g
@@ -465,14 +475,21 @@ impl ArmDriver {
     fn command_step(&mut self, ctx: &mut Ctx<'_, Self>, goal: &Joints, speed: f64, ff: bool) {
         let step = speed * CYCLE_S;
         let mut qd = [0.0; N_JOINTS];
-        for i in 0..N_JOINTS {
-            let want = goal[i] - self.q_cmd[i];
+        for ((((q_cmd, qd), goal), clamped), target_qd) in self
+            .q_cmd
+            .iter_mut()
+            .zip(qd.iter_mut())
+            .zip(goal)
+            .zip(&self.clamped)
+            .zip(&self.target.qd)
+        {
+            let want = goal - *q_cmd;
             let reached = want.abs() <= step;
             let d = limit(want, -step, step);
             // Within one step the command lands exactly on the goal (no rounding residue).
-            self.q_cmd[i] = if reached { goal[i] } else { self.q_cmd[i] + d };
-            qd[i] = if ff && reached && !self.clamped[i] {
-                limit(self.target.qd[i], -self.max_speed, self.max_speed)
+            *q_cmd = if reached { *goal } else { *q_cmd + d };
+            *qd = if ff && reached && !clamped {
+                limit(*target_qd, -self.max_speed, self.max_speed)
             } else {
                 d / CYCLE_S
             };
@@ -598,8 +615,12 @@ impl ArmDriver {
             .zip(self.q_cmd.iter())
             .fold(0.0_f64, |m, (g, q)| m.max((g - q).abs()));
         let seconds = dist / speed + self.home_settle_s;
-        // Bounded: dist <= 10 rad, speed >= 0.01 rad/s, settle <= 60 s.
-        let cycles_left = (seconds / CYCLE_S).ceil() as u64 + 1;
+        // Bounded for any sane speed (dist < 10 rad, settle <= 60 s); a tiny speed (the command
+        // only refuses 0) gives a huge count, which saturates: `as` from f64 saturates (NaN
+        // to 0, never here) and so does the `+ 1`.
+        #[allow(clippy::cast_possible_truncation)]
+        let cycles = (seconds / CYCLE_S).ceil() as u64;
+        let cycles_left = cycles.saturating_add(1);
         self.homing = Some(Homing {
             token,
             speed,

@@ -11,6 +11,10 @@
 //! Before the arm driver's first command the hardware is cycled with a hold at the
 //! position it reported when the component was built.
 
+// An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
+// the run path: each one left is allowed where it is, with the reason it cannot fail.
+#![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
+
 use kernel::component::{Ctx, PortNum};
 use kernel::{Component, ComponentKind, NoCommands, NoParams};
 use wam::{ArmHardware, FtCounts, JointCmd, JointFeedback, N_JOINTS};

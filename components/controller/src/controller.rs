@@ -201,7 +201,7 @@ pub struct HybridController {
     wrench_bad: bool,
     wrench_seen_ok: bool,
     clamps: u32,
-    last_clamp: Option<(usize, f64)>,
+    last_clamp: Option<(u8, f64)>,
     pose_limited: Option<(f64, f64)>,
     tlm: CycleTlm,
 }
@@ -449,8 +449,8 @@ impl HybridController {
             let vx_cmd = self.commanded_vx();
             let j = &self.arm.jacobian;
             let mut v = Vector3::zeros();
-            for i in 0..N_JOINTS {
-                v += Vector3::new(j[(0, i)], j[(1, i)], j[(2, i)]) * self.arm.qd[i];
+            for (col, qd) in j.column_iter().zip(&self.arm.qd) {
+                v += col.fixed_rows::<3>(0) * *qd;
             }
             let vx_meas = self.arm.tip_r.column(0).dot(&v);
             let stalled = vx_cmd.abs() >= p.stall_min_speed
@@ -670,18 +670,16 @@ impl HybridController {
         limit_rates(&mut qd, p.max_joint_speed);
         let mut q = self.q_target;
         let mut clamped = None;
-        for i in 0..N_JOINTS {
-            let (lo, hi) = (
-                self.limits[i].0 + p.limit_margin,
-                self.limits[i].1 - p.limit_margin,
-            );
-            let nq = q[i] + qd[i] * PERIOD_S;
+        // The joint numbers as the event carries them (seven joints: no overflow of `0u8..`).
+        for (((q, qd), l), i) in q.iter_mut().zip(qd.iter_mut()).zip(&self.limits).zip(0u8..) {
+            let (lo, hi) = (l.0 + p.limit_margin, l.1 - p.limit_margin);
+            let nq = *q + *qd * PERIOD_S;
             let c = nq.clamp(lo, hi);
             if c != nq {
                 clamped = Some((i, nq));
-                qd[i] = 0.0;
+                *qd = 0.0;
             }
-            q[i] = c;
+            *q = c;
         }
         if !all_finite(&q) || !all_finite(&qd) {
             return false;
@@ -813,11 +811,8 @@ impl Component for HybridController {
                 if let Some((error_m, error_rad)) = self.pose_limited.take() {
                     ctx.event(ControllerEvent::PoseLimited { error_m, error_rad });
                 }
-                if let Some((i, value)) = self.last_clamp.take() {
-                    ctx.event(ControllerEvent::TargetClamped {
-                        joint: i as u8,
-                        value,
-                    });
+                if let Some((joint, value)) = self.last_clamp.take() {
+                    ctx.event(ControllerEvent::TargetClamped { joint, value });
                 }
             }
         }

@@ -138,20 +138,20 @@ pub fn null_space(
     margin: f64,
 ) -> Joints {
     let mut out = [0.0; N_JOINTS];
-    for i in 0..N_JOINTS {
-        let (lo, hi) = (limits[i].0 + margin, limits[i].1 - margin);
-        let mut v = k_comfort * (comfort[i] - q[i]);
+    for (((out, q), comfort), l) in out.iter_mut().zip(q).zip(comfort).zip(limits) {
+        let (lo, hi) = (l.0 + margin, l.1 - margin);
+        let mut v = k_comfort * (comfort - q);
         if zone > 0.0 {
-            let dl = q[i] - lo;
+            let dl = q - lo;
             if dl < zone {
                 v += k_limit * (1.0 - dl / zone).min(2.0);
             }
-            let dh = hi - q[i];
+            let dh = hi - q;
             if dh < zone {
                 v -= k_limit * (1.0 - dh / zone).min(2.0);
             }
         }
-        out[i] = v;
+        *out = v;
     }
     out
 }
@@ -170,6 +170,8 @@ pub fn limit_rates(qd: &mut Joints, max: f64) -> f64 {
 }
 
 #[cfg(test)]
+// Tests may index and cast freely: a panic there is a failed test.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 mod tests {
     use super::*;
 

@@ -19,6 +19,10 @@
 //! control-law pieces), [`controller`] (the component), [`model`] (the one place the kinematic
 //! model and the IK solver are imported from).
 
+// An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
+// the run path: each one left is allowed where it is, with the reason it cannot fail.
+#![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
+
 pub mod controller;
 pub mod defs;
 pub mod law;

@@ -165,11 +165,10 @@ impl LowPass {
     /// Subtracts the constant `d` from the whole input history, which (DC gain 1) is the same
     /// as subtracting it from every state: the output drops by `d` at once.
     pub fn shift(&mut self, d: &[f64; N_CH]) {
-        for i in 0..N_CH {
-            self.x1[i] -= d[i];
-            self.x2[i] -= d[i];
-            self.y1[i] -= d[i];
-            self.y2[i] -= d[i];
+        for state in [&mut self.x1, &mut self.x2, &mut self.y1, &mut self.y2] {
+            for (s, d) in state.iter_mut().zip(d) {
+                *s -= d;
+            }
         }
     }
 
@@ -177,10 +176,15 @@ impl LowPass {
     pub fn step(&mut self, x: &[f64; N_CH]) -> [f64; N_CH] {
         let Coeffs { b, a } = self.c;
         let mut y = [0.0; N_CH];
-        for i in 0..N_CH {
-            y[i] = b[0] * x[i] + b[1] * self.x1[i] + b[2] * self.x2[i]
-                - a[0] * self.y1[i]
-                - a[1] * self.y2[i];
+        for (((((y, x), x1), x2), y1), y2) in y
+            .iter_mut()
+            .zip(x)
+            .zip(&self.x1)
+            .zip(&self.x2)
+            .zip(&self.y1)
+            .zip(&self.y2)
+        {
+            *y = b[0] * x + b[1] * x1 + b[2] * x2 - a[0] * y1 - a[1] * y2;
         }
         self.x2 = self.x1;
         self.x1 = *x;
@@ -191,6 +195,8 @@ impl LowPass {
 }
 
 #[cfg(test)]
+// Tests may index and cast freely: a panic there is a failed test.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 mod tests {
     use super::*;
 

@@ -22,6 +22,9 @@
 //!
 //! Nothing here allocates, panics or loops without bound.
 
+// An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
+// the run path: each one left is allowed where it is, with the reason it cannot fail.
+#![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 // Index loops over the six channels read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
@@ -287,8 +290,13 @@ impl FtSensor {
     /// Counts to N and N m in the right-handed sensor frame.
     fn to_sensor(&self, c: &[f64; N_CH]) -> [f64; N_CH] {
         let mut w = [0.0; N_CH];
-        for i in 0..N_CH {
-            w[i] = c[i] * self.scaling.lsb(i) * self.scaling.sign[i];
+        for (((w, c), lsb), sign) in w
+            .iter_mut()
+            .zip(c)
+            .zip(self.scaling.lsbs())
+            .zip(&self.scaling.sign)
+        {
+            *w = c * lsb * sign;
         }
         w
     }
@@ -305,16 +313,17 @@ impl FtSensor {
     }
 
     /// The fault bits of the current inputs, with the first bad and saturated channels.
-    fn check(&mut self) -> (u8, Option<(usize, f64)>, Option<usize>) {
+    fn check(&mut self) -> (u8, Option<(u8, f64)>, Option<u8>) {
         let full = f64::from(COUNTS_FULL_SCALE);
         let mut bad = None;
         let mut sat = None;
-        for (i, (c, s)) in self
+        // The channel numbers as the events carry them (six channels: no overflow of `0u8..`).
+        for ((c, s), i) in self
             .counts
             .counts
             .iter()
             .zip(self.counts.saturated.iter())
-            .enumerate()
+            .zip(0u8..)
         {
             if !(c.is_finite() && c.abs() <= full) {
                 bad = bad.or(Some((i, *c)));
@@ -353,20 +362,17 @@ impl FtSensor {
         &mut self,
         ctx: &mut Ctx<'_, Self>,
         cond: u8,
-        bad: Option<(usize, f64)>,
-        sat: Option<usize>,
+        bad: Option<(u8, f64)>,
+        sat: Option<u8>,
     ) {
         let rising = cond & !self.cond;
         if rising & BAD != 0 {
             let (channel, value) = bad.unwrap_or((0, f64::NAN));
-            ctx.event(FtSensorEvent::BadData {
-                channel: channel as u8,
-                value,
-            });
+            ctx.event(FtSensorEvent::BadData { channel, value });
         }
         if rising & SAT != 0 {
             ctx.event(FtSensorEvent::Saturated {
-                channel: sat.unwrap_or(0) as u8,
+                channel: sat.unwrap_or(0),
             });
         }
         if rising & STALE != 0 {
@@ -406,8 +412,8 @@ impl FtSensor {
         }
         self.tare = None;
         let mut delta = [0.0; N_CH];
-        for i in 0..N_CH {
-            delta[i] = new[i] - self.bias[i];
+        for ((d, n), b) in delta.iter_mut().zip(&new).zip(&self.bias) {
+            *d = n - b;
         }
         self.bias = new;
         if self.primed {
@@ -431,13 +437,13 @@ impl FtSensor {
         let w = self.to_sensor(&self.counts.counts);
         let g = self.tool.gravity_wrench(&self.sensor_r);
         let mut comp = [0.0; N_CH];
-        for i in 0..N_CH {
-            comp[i] = w[i] - g[i];
+        for ((c, w), g) in comp.iter_mut().zip(&w).zip(&g) {
+            *c = w - g;
         }
         self.tare_sample(ctx, &comp);
         let mut c = [0.0; N_CH];
-        for i in 0..N_CH {
-            c[i] = comp[i] - self.bias[i];
+        for ((c, comp), b) in c.iter_mut().zip(&comp).zip(&self.bias) {
+            *c = comp - b;
         }
         let x = self.to_tip(&c);
         if !self.primed {

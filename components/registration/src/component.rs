@@ -178,7 +178,7 @@ impl RegistrationComponent {
             self.started = true;
             ctx.event(RegEvent::EstimationStarted {
                 alpha_e_deg: alpha_deg,
-                samples: e.window_len as u32,
+                samples: u32::try_from(e.window_len).unwrap_or(u32::MAX),
             });
         }
         match e.compensation {
@@ -299,12 +299,17 @@ impl Component for RegistrationComponent {
         if rejected != self.reported_rejects {
             self.reported_rejects = rejected;
             ctx.event(RegEvent::SamplesRejected {
-                total: rejected as u32,
+                total: u32::try_from(rejected).unwrap_or(u32::MAX),
             });
         }
         ctx.tlm(RegTlm::WindowFill(self.est.window_fill()));
-        ctx.tlm(RegTlm::Estimates(c.estimates as u32));
-        ctx.tlm(RegTlm::Rejected(rejected as u32));
+        // Counters past u32::MAX (50 years at 1 kHz) show as u32::MAX.
+        ctx.tlm(RegTlm::Estimates(
+            u32::try_from(c.estimates).unwrap_or(u32::MAX),
+        ));
+        ctx.tlm(RegTlm::Rejected(
+            u32::try_from(rejected).unwrap_or(u32::MAX),
+        ));
     }
 
     fn command(&mut self, ctx: &mut Ctx<'_, Self>, cmd: RegCmd, _t: CmdToken) -> CmdReply {

@@ -381,7 +381,7 @@ impl Estimator {
     }
 
     fn get(&self, i: usize) -> &Entry {
-        &self.buf[(self.head + i) % MAX_WINDOW]
+        ring(&self.buf, self.head, i)
     }
 
     fn u_of(&self, e: &Entry) -> V3 {
@@ -538,8 +538,11 @@ impl Estimator {
             self.active = Sums::new(e.p);
             self.shadow_on = false;
         }
-        let idx = (self.head + self.len) % MAX_WINDOW;
-        self.buf[idx] = e;
+        // Reduced modulo MAX_WINDOW, the length of `buf`: always in bounds.
+        #[allow(clippy::indexing_slicing)]
+        {
+            self.buf[(self.head + self.len) % MAX_WINDOW] = e;
+        }
         self.len += 1;
         if !incremental {
             return;
@@ -584,6 +587,8 @@ impl Estimator {
             // Frisch-Waugh: partial the tangential steps dx, dy out of df and dz, so that the
             // plate's slope times an uneven step length is not mistaken for compliance. A
             // regressor with (almost) no own variation left is skipped.
+            // Constant bounds: j < 2 and a, b < 4 index the 4x4 covariance.
+            #[allow(clippy::indexing_slicing)]
             for j in 0..2 {
                 let piv = c[j][j];
                 if !(piv > 1e-12 * ps.cov[j][j] && piv > 1e-30) {
@@ -643,17 +648,20 @@ impl Estimator {
                 let dec = self.decide(pair_stats_exact(pairs));
                 let p0 = self.get(0).p;
                 let mut mean = [0.0; 3];
-                for i in 0..n {
-                    let e = *self.get(i);
-                    let q = axpy(sub(e.p, p0), dec.c, self.u_of(&e));
-                    self.work[i] = q;
+                // The window (n <= N_min <= MAX_WINDOW entries) into `work` (MAX_WINDOW rows).
+                let f_nom = self.params.f_nom_n;
+                let window = (0..n).map(|i| *ring(&self.buf, self.head, i));
+                for (w, e) in self.work.iter_mut().zip(window) {
+                    let q = axpy(sub(e.p, p0), dec.c, scale(e.f - f_nom, e.z));
+                    *w = q;
                     mean = axpy(mean, 1.0, q);
                 }
                 let mean = scale(1.0 / n as f64, mean);
-                for w in self.work[..n].iter_mut() {
+                for w in self.work.iter_mut().take(n) {
                     *w = sub(*w, mean);
                 }
-                let svd = svd_n3(&mut self.work[..n]).map(|(s, v)| {
+                // `get_mut` is always `Some` (n <= MAX_WINDOW); `None` would be no estimate.
+                let svd = self.work.get_mut(..n).and_then(svd_n3).map(|(s, v)| {
                     let nf = n as f64;
                     ([s[0] * s[0] / nf, s[1] * s[1] / nf, s[2] * s[2] / nf], v)
                 });
@@ -796,6 +804,14 @@ impl Estimator {
     }
 }
 
+/// Entry `i` of the ring buffer `buf` whose oldest entry is at `head`.
+#[inline]
+fn ring(buf: &[Entry; MAX_WINDOW], head: usize, i: usize) -> &Entry {
+    // Reduced modulo MAX_WINDOW, the length of `buf`: always in bounds.
+    #[allow(clippy::indexing_slicing)]
+    &buf[(head + i) % MAX_WINDOW]
+}
+
 /// Eigen decomposition of the symmetric `c`, warm-started from the orthonormal basis `warm` if
 /// given: Jacobi runs on `W^T c W` (nearly diagonal when `c` changed little), the result is
 /// mapped back and re-orthonormalised (Gram-Schmidt) so rounding cannot accumulate.
@@ -806,15 +822,15 @@ fn eigen_warm(c: &[[f64; 3]; 3], warm: Option<[V3; 3]>) -> Option<([f64; 3], [V3
     let cw = |v: V3| -> V3 { [dot(c[0], v), dot(c[1], v), dot(c[2], v)] };
     let cwv = [cw(w[0]), cw(w[1]), cw(w[2])];
     let mut b = [[0.0; 3]; 3];
-    for (i, row) in b.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = dot(w[i], cwv[j]);
+    for (row, wi) in b.iter_mut().zip(&w) {
+        for (x, cv) in row.iter_mut().zip(&cwv) {
+            *x = dot(*wi, *cv);
         }
     }
     let (vals, y) = sym_eigen3(&b)?;
-    let map = |k: usize| -> V3 { axpy(axpy(scale(y[k][0], w[0]), y[k][1], w[1]), y[k][2], w[2]) };
-    let e0 = normalize(map(0))?;
-    let e1 = normalize(axpy(map(1), -dot(map(1), e0), e0))?;
+    let map = |yk: V3| -> V3 { axpy(axpy(scale(yk[0], w[0]), yk[1], w[1]), yk[2], w[2]) };
+    let e0 = normalize(map(y[0]))?;
+    let e1 = normalize(axpy(map(y[1]), -dot(map(y[1]), e0), e0))?;
     let e2 = crate::math::cross(e0, e1);
     Some((vals, [e0, e1, e2]))
 }

@@ -39,6 +39,9 @@
 //! assert!(e.corr_y_deg_s > 0.0); // a positive rotation about y_c reduces alpha_e
 //! ```
 
+// An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
+// the run path: each one left is allowed where it is, with the reason it cannot fail.
+#![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 #![cfg_attr(not(feature = "std"), no_std)]
 
 #[cfg(feature = "component")]

@@ -107,6 +107,9 @@ pub fn to_frame(axes: &[V3; 3], v: V3) -> V3 {
 /// Eigen decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations, at most
 /// [`MAX_SWEEPS`] sweeps. Returns the eigenvalues in descending order and the matching unit
 /// eigenvectors, or `None` if the input is not finite or the iteration did not converge.
+// Every index is a constant pair (0, 1), (0, 2), (1, 2) or the third index `3 - p - q`, all
+// below 3, into 3x3 arrays: none can be out of bounds.
+#[allow(clippy::indexing_slicing)]
 pub fn sym_eigen3(m: &M3) -> Option<([f64; 3], [V3; 3])> {
     let mut a = *m;
     // Symmetrise (callers pass symmetric matrices; this removes rounding asymmetry).
@@ -171,6 +174,8 @@ pub fn sym_eigen3(m: &M3) -> Option<([f64; 3], [V3; 3])> {
     Some(sort_desc(vals, vecs))
 }
 
+// A bubble sort of three: `j + 1 <= 2` indexes 3-element arrays.
+#[allow(clippy::indexing_slicing)]
 fn sort_desc(mut vals: [f64; 3], mut vecs: [V3; 3]) -> ([f64; 3], [V3; 3]) {
     for i in 0..2 {
         for j in 0..2 - i {
@@ -187,6 +192,9 @@ fn sort_desc(mut vals: [f64; 3], mut vecs: [V3; 3]) -> ([f64; 3], [V3; 3]) {
 /// return its columns are `U * Sigma`). At most [`MAX_SWEEPS`] sweeps. Returns the singular
 /// values in descending order and the matching right singular vectors (columns of V), or `None`
 /// if the input is not finite or the iteration did not converge.
+// Every index is a constant column pair (0, 1), (0, 2), (1, 2) into 3-element rows and 3x3
+// arrays: none can be out of bounds.
+#[allow(clippy::indexing_slicing)]
 pub fn svd_n3(rows: &mut [V3]) -> Option<([f64; 3], [V3; 3])> {
     if rows.iter().flatten().any(|x| !x.is_finite()) {
         return None;
@@ -256,6 +264,8 @@ pub fn svd_n3(rows: &mut [V3]) -> Option<([f64; 3], [V3; 3])> {
 }
 
 #[cfg(test)]
+// Tests may index and cast freely: a panic there is a failed test.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 mod tests {
     use super::*;
 

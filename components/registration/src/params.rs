@@ -280,6 +280,8 @@ impl Params {
 }
 
 #[cfg(test)]
+// Tests may index and cast freely: a panic there is a failed test.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 mod tests {
     use super::*;
 

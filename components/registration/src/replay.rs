@@ -58,9 +58,12 @@ impl fmt::Display for CsvError {
 
 impl std::error::Error for CsvError {}
 
-/// Reads the named numeric columns of a CSV text: one `Vec<f64>` per row, in the order of
+/// Reads the named numeric columns of a CSV text: one `[f64; N]` per row, in the order of
 /// `names`. Blank lines are skipped; "nan" and "inf" parse (the estimator rejects them).
-pub fn read_columns(text: &str, names: &[&str]) -> Result<Vec<Vec<f64>>, CsvError> {
+pub fn read_columns<const N: usize>(
+    text: &str,
+    names: &[&str; N],
+) -> Result<Vec<[f64; N]>, CsvError> {
     // A UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name.
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate();
@@ -85,8 +88,8 @@ pub fn read_columns(text: &str, names: &[&str]) -> Result<Vec<Vec<f64>>, CsvErro
             continue;
         }
         let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-        let mut row = Vec::with_capacity(names.len());
-        for (n, &ci) in names.iter().zip(&idx) {
+        let mut row = [0.0; N];
+        for ((v, n), &ci) in row.iter_mut().zip(names).zip(&idx) {
             let Some(txt) = fields.get(ci) else {
                 return Err(CsvError::MissingField {
                     line: i + 1,
@@ -94,7 +97,7 @@ pub fn read_columns(text: &str, names: &[&str]) -> Result<Vec<Vec<f64>>, CsvErro
                 });
             };
             match txt.parse::<f64>() {
-                Ok(v) => row.push(v),
+                Ok(x) => *v = x,
                 Err(_) => {
                     return Err(CsvError::Malformed {
                         line: i + 1,
@@ -113,11 +116,11 @@ pub fn read_columns(text: &str, names: &[&str]) -> Result<Vec<Vec<f64>>, CsvErro
 pub fn parse_csv(text: &str) -> Result<Vec<Sample>, CsvError> {
     Ok(read_columns(text, &REQUIRED_COLUMNS)?
         .into_iter()
-        .map(|r| Sample {
-            t_s: r[0],
-            p_base: [r[1], r[2], r[3]],
-            fz_n: r[4],
-            q_cutter_to_base: [r[5], r[6], r[7], r[8]],
+        .map(|[t_s, px, py, pz, fz_n, qw, qx, qy, qz]| Sample {
+            t_s,
+            p_base: [px, py, pz],
+            fz_n,
+            q_cutter_to_base: [qw, qx, qy, qz],
         })
         .collect())
 }
@@ -221,6 +224,8 @@ pub fn summary_json(s: &Summary) -> String {
 }
 
 #[cfg(test)]
+// Tests may index and cast freely: a panic there is a failed test.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 mod tests {
     use super::*;
 

@@ -74,13 +74,21 @@ impl Sums {
     /// Adds (`sgn = 1`) or removes (`sgn = -1`) a point p with its compensation vector u.
     pub fn point(&mut self, p: V3, u: V3, sgn: f64) {
         let d = sub(p, self.r);
-        for i in 0..3 {
-            self.sd[i] += sgn * d[i];
-            self.su[i] += sgn * u[i];
-            for j in 0..3 {
-                self.sdd[i][j] += sgn * d[i] * d[j];
-                self.sdu[i][j] += sgn * d[i] * u[j];
-                self.suu[i][j] += sgn * u[i] * u[j];
+        let rows = self.sdd.iter_mut().zip(&mut self.sdu).zip(&mut self.suu);
+        for ((((sd, su), ((sdd, sdu), suu)), di), ui) in
+            self.sd.iter_mut().zip(&mut self.su).zip(rows).zip(d).zip(u)
+        {
+            *sd += sgn * di;
+            *su += sgn * ui;
+            for (((sdd, sdu), suu), (dj, uj)) in sdd
+                .iter_mut()
+                .zip(sdu.iter_mut())
+                .zip(suu.iter_mut())
+                .zip(d.iter().zip(&u))
+            {
+                *sdd += sgn * di * dj;
+                *sdu += sgn * di * uj;
+                *suu += sgn * ui * uj;
             }
         }
         if sgn > 0.0 {
@@ -102,10 +110,10 @@ impl Sums {
             w[2] - self.rp[2],
             w[3] - self.rp[3],
         ];
-        for i in 0..4 {
-            self.sw[i] += sgn * d[i];
-            for j in 0..4 {
-                self.sww[i][j] += sgn * d[i] * d[j];
+        for ((sw, sww), di) in self.sw.iter_mut().zip(&mut self.sww).zip(d) {
+            *sw += sgn * di;
+            for (sww, dj) in sww.iter_mut().zip(&d) {
+                *sww += sgn * di * dj;
             }
         }
         if sgn > 0.0 {
@@ -128,15 +136,18 @@ impl Sums {
             self.sw[3] / m,
         ];
         let mut cov = [[0.0; 4]; 4];
-        for i in 0..4 {
-            for j in 0..4 {
-                cov[i][j] = self.sww[i][j] / m - mean[i] * mean[j];
+        for ((row, sww), mi) in cov.iter_mut().zip(&self.sww).zip(&mean) {
+            for ((c, s), mj) in row.iter_mut().zip(sww).zip(&mean) {
+                *c = s / m - mi * mj;
             }
         }
         Some(PairStats { m: self.m, cov })
     }
 
     /// The population covariance of the compensated points p + c u.
+    // i, j in 0..3 index 3-vectors and 3x3 arrays (the transposed `sdu[j][i]` is why this
+    // stays an index loop): never out of bounds.
+    #[allow(clippy::indexing_slicing)]
     pub fn covariance(&self, c: f64) -> M3 {
         let n = self.n.max(1) as f64;
         let md = [self.sd[0] / n, self.sd[1] / n, self.sd[2] / n];
@@ -161,8 +172,8 @@ pub(crate) fn pair_stats_exact(pairs: impl Iterator<Item = Pair> + Clone) -> Opt
     let mut sum = [0.0; 4];
     for w in pairs.clone() {
         m += 1;
-        for i in 0..4 {
-            sum[i] += w[i];
+        for (s, x) in sum.iter_mut().zip(w) {
+            *s += x;
         }
     }
     if m < 2 {
@@ -178,9 +189,9 @@ pub(crate) fn pair_stats_exact(pairs: impl Iterator<Item = Pair> + Clone) -> Opt
             w[2] - mean[2],
             w[3] - mean[3],
         ];
-        for i in 0..4 {
-            for j in 0..4 {
-                cov[i][j] += d[i] * d[j];
+        for (row, di) in cov.iter_mut().zip(&d) {
+            for (c, dj) in row.iter_mut().zip(&d) {
+                *c += di * dj;
             }
         }
     }

@@ -9,6 +9,10 @@
 //! for a 50-per-second stream); late, malformed or too-fast ones are refused with an event
 //! and lose nothing else.
 
+// An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
+// the run path: each one left is allowed where it is, with the reason it cannot fail.
+#![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
+
 use kernel::component::{AsyncPort, CmdReply, CmdToken, Ctx};
 use kernel::packet::DataPacket;
 use kernel::{CmdStatus, Component, ComponentKind, Time};
@@ -245,7 +249,7 @@ impl Component for TeleopPlayer {
                 Err(_) => {
                     self.dropped = self.dropped.saturating_add(1);
                     ctx.event(TeleopEvent::SegmentMalformed {
-                        len: d.bytes.len() as u32,
+                        len: u32::try_from(d.bytes.len()).unwrap_or(u32::MAX),
                     });
                 }
             }
@@ -304,7 +308,9 @@ impl Component for TeleopPlayer {
         ctx.tlm(TeleopTlm::Vx(sp.vx));
         ctx.tlm(TeleopTlm::Vy(sp.vy));
         ctx.tlm(TeleopTlm::YawRate(sp.yaw_rate));
-        ctx.tlm(TeleopTlm::Buffered(self.buffer.len() as u32));
+        ctx.tlm(TeleopTlm::Buffered(
+            u32::try_from(self.buffer.len()).unwrap_or(u32::MAX),
+        ));
         ctx.tlm(TeleopTlm::Dropped(self.dropped));
     }
 
@@ -326,9 +332,15 @@ impl Component for TeleopPlayer {
                 if !times_ok {
                     return CmdReply::Done(CmdStatus::ValidationError);
                 }
+                // Both checked above: at most 1e12 us, exact in an f64 and far inside a u64.
+                #[allow(clippy::cast_possible_truncation)]
+                let (t_start_us, duration_us) = (
+                    (t_start_s * 1e6).round() as u64,
+                    (duration_s * 1e6).round() as u64,
+                );
                 let s = Segment {
-                    t_start_us: (t_start_s * 1e6).round() as u64,
-                    duration_us: (duration_s * 1e6).round() as u64,
+                    t_start_us,
+                    duration_us,
                     vx: vx_m_s,
                     vy: vy_m_s,
                     yaw_rate: yaw_rate_deg_s.to_radians(),
@@ -337,7 +349,7 @@ impl Component for TeleopPlayer {
                 CmdReply::Done(self.accept(ctx, s))
             }
             TeleopCmd::Clear {} => {
-                let n = self.buffer.len() as u32;
+                let n = u32::try_from(self.buffer.len()).unwrap_or(u32::MAX);
                 self.buffer.clear();
                 ctx.event(TeleopEvent::Cleared { dropped: n });
                 CmdReply::Done(CmdStatus::Ok)

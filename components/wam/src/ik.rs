@@ -58,13 +58,12 @@ pub fn solve(
         e *= scale;
         let j = WamModel::jacobian_from(&frames);
         let mut null = [0.0; N_JOINTS];
-        for i in 0..N_JOINTS {
-            null[i] = 0.1 * (seed[i] - q[i]);
+        for ((n, s), qi) in null.iter_mut().zip(seed).zip(&q) {
+            *n = 0.1 * (s - qi);
         }
         let dq = rate_solve(&j, &e, &null, 1e-6)?;
-        for i in 0..N_JOINTS {
-            let l = model.limits[i];
-            q[i] = (q[i] + dq[i]).clamp(l.min + 0.05, l.max - 0.05);
+        for ((qi, d), l) in q.iter_mut().zip(&dq).zip(&model.limits) {
+            *qi = (*qi + d).clamp(l.min + 0.05, l.max - 0.05);
         }
     }
     None

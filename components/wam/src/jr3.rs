@@ -7,6 +7,9 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Counts at full scale (`+-16384`).
 pub const COUNTS_FULL_SCALE: i32 = 16384;
+/// [`COUNTS_FULL_SCALE`] as the counts' own type.
+const COUNTS_FULL_SCALE_I16: i16 = 16384;
+const _: () = assert!(COUNTS_FULL_SCALE_I16 as i32 == COUNTS_FULL_SCALE);
 /// Standard gravity (m/s^2).
 pub const G: f64 = 9.80665;
 /// JR3 count scaling: full scale per channel and the raw frame's handedness.
@@ -34,16 +37,23 @@ impl Jr3Scaling {
         }
     }
 
-    /// Size of one count of channel `i` in N or N m.
+    /// Size of one count of channel `i` in N or N m; NaN for a channel past the sixth (`i > 5`).
     pub fn lsb(&self, i: usize) -> f64 {
-        self.full_scale[i] / f64::from(COUNTS_FULL_SCALE)
+        self.full_scale
+            .get(i)
+            .map_or(f64::NAN, |fs| fs / f64::from(COUNTS_FULL_SCALE))
+    }
+
+    /// Size of one count of every channel in N or N m ([`Jr3Scaling::lsb`] of each).
+    pub fn lsbs(&self) -> [f64; 6] {
+        self.full_scale.map(|fs| fs / f64::from(COUNTS_FULL_SCALE))
     }
 
     /// Raw counts to the wrench in the right-handed sensor frame (N, N m).
     pub fn counts_to_wrench(&self, counts: &[i16; 6]) -> [f64; 6] {
         let mut w = [0.0; 6];
-        for i in 0..6 {
-            w[i] = f64::from(counts[i]) * self.lsb(i) * self.sign[i];
+        for (((w, c), lsb), sign) in w.iter_mut().zip(counts).zip(self.lsbs()).zip(&self.sign) {
+            *w = f64::from(*c) * lsb * sign;
         }
         w
     }
@@ -58,8 +68,8 @@ impl Jr3Scaling {
     /// [`Jr3Scaling::wrench_to_counts`] multiplies by).
     pub fn counts_per_unit(&self) -> [f64; 6] {
         let mut k = [0.0; 6];
-        for i in 0..6 {
-            k[i] = self.sign[i] / self.lsb(i);
+        for ((k, sign), lsb) in k.iter_mut().zip(&self.sign).zip(self.lsbs()) {
+            *k = sign / lsb;
         }
         k
     }
@@ -70,20 +80,23 @@ impl Jr3Scaling {
         let mut c = [0i16; 6];
         let mut sat = [false; 6];
         let fs = f64::from(COUNTS_FULL_SCALE);
-        for i in 0..6 {
+        for (((c, sat), w), k) in c.iter_mut().zip(sat.iter_mut()).zip(w).zip(k) {
             // Round half to even with the 1.5 * 2^52 trick (cheap, exact in this range).
             const MAGIC: f64 = 6_755_399_441_055_744.0;
-            let x = (w[i] * k[i]).clamp(-1e9, 1e9);
+            let x = (w * k).clamp(-1e9, 1e9);
             let x = (x + MAGIC) - MAGIC;
             let x = if x.is_nan() { 0.0 } else { x };
             if x >= fs {
-                c[i] = COUNTS_FULL_SCALE as i16;
-                sat[i] = true;
+                *c = COUNTS_FULL_SCALE_I16;
+                *sat = true;
             } else if x <= -fs {
-                c[i] = -(COUNTS_FULL_SCALE as i16);
-                sat[i] = true;
+                *c = -COUNTS_FULL_SCALE_I16;
+                *sat = true;
             } else {
-                c[i] = x as i16;
+                // An integer strictly inside (-16384, 16384) here: it fits an i16 exactly.
+                #[allow(clippy::cast_possible_truncation)]
+                let x = x as i16;
+                *c = x;
             }
         }
         (c, sat)

@@ -12,7 +12,7 @@
 //! `y_c = -y_s` (a rotation of pi about `x_s`).
 
 use core::f64::consts::PI;
-use nalgebra::{Matrix3, SMatrix, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 /// Number of joints of the WAM.
 pub const N_JOINTS: usize = 7;
@@ -107,10 +107,10 @@ impl Pose {
         let rot = nalgebra::Rotation3::from_matrix_unchecked(self.r);
         let q = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
         let c = q.coords; // x, y, z, w
-        if c[3] < 0.0 {
-            [-c[3], -c[0], -c[1], -c[2]]
+        if c.w < 0.0 {
+            [-c.w, -c.x, -c.y, -c.z]
         } else {
-            [c[3], c[0], c[1], c[2]]
+            [c.w, c.x, c.y, c.z]
         }
     }
 }
@@ -257,8 +257,8 @@ impl WamModel {
     /// takes them.
     pub fn joint_trig(&self, q: &JointVector) -> [(f64, f64); N_JOINTS] {
         let mut t = [(0.0, 1.0); N_JOINTS];
-        for i in 0..N_JOINTS {
-            t[i] = (q[i] + self.dh[i].theta_offset).sin_cos();
+        for ((t, q), row) in t.iter_mut().zip(q).zip(&self.dh) {
+            *t = (q + row.theta_offset).sin_cos();
         }
         t
     }
@@ -270,11 +270,17 @@ impl WamModel {
         let mut p = Vector3::zeros();
         let mut axis = [Vector3::zeros(); N_JOINTS];
         let mut origin = [Vector3::zeros(); N_JOINTS];
-        for i in 0..N_JOINTS {
-            axis[i] = r.column(2).into_owned();
-            origin[i] = p;
-            let (st, ct) = trig[i];
-            Self::chain(&mut r, &mut p, &self.dh[i], self.twist[i], st, ct);
+        // `twist` has one more row (the toolplate's) than the joints: the zip stops at 7.
+        for ((((a, o), &(st, ct)), row), &tw) in axis
+            .iter_mut()
+            .zip(origin.iter_mut())
+            .zip(trig)
+            .zip(&self.dh)
+            .zip(&self.twist)
+        {
+            *a = r.column(2).into_owned();
+            *o = p;
+            Self::chain(&mut r, &mut p, row, tw, st, ct);
         }
         let (st, ct) = self.toolplate.theta_offset.sin_cos();
         Self::chain(
@@ -332,15 +338,9 @@ impl WamModel {
     /// Geometric Jacobian of the cutter tip from already computed frames.
     pub fn jacobian_from(frames: &FkFrames) -> Jacobian {
         let mut j = Jacobian::zeros();
-        for i in 0..N_JOINTS {
-            let z = frames.axis[i];
-            let lin = z.cross(&(frames.tip.p - frames.origin[i]));
-            j[(0, i)] = lin.x;
-            j[(1, i)] = lin.y;
-            j[(2, i)] = lin.z;
-            j[(3, i)] = z.x;
-            j[(4, i)] = z.y;
-            j[(5, i)] = z.z;
+        for ((mut col, z), o) in j.column_iter_mut().zip(&frames.axis).zip(&frames.origin) {
+            let lin = z.cross(&(frames.tip.p - o));
+            col.copy_from(&Vector6::new(lin.x, lin.y, lin.z, z.x, z.y, z.z));
         }
         j
     }
@@ -374,9 +374,10 @@ pub fn rot_z(a: f64) -> Matrix3<f64> {
 pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
     let v = 0.5
         * Vector3::new(
-            r[(2, 1)] - r[(1, 2)],
-            r[(0, 2)] - r[(2, 0)],
-            r[(1, 0)] - r[(0, 1)],
+            // `mRC` is row R, column C counted from 1: r[(2, 1)] - r[(1, 2)], ...
+            r.m32 - r.m23,
+            r.m13 - r.m31,
+            r.m21 - r.m12,
         );
     let s = v.norm();
     let c = 0.5 * (r.trace() - 1.0);
@@ -393,6 +394,8 @@ pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
 }
 
 #[cfg(test)]
+// Tests may index and cast freely: a panic there is a failed test.
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 mod tests {
     use super::*;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
