@@ -25,8 +25,6 @@
 // An index out of bounds or a truncating cast is a latent panic or a silent wrong value on
 // the run path: each one left is allowed where it is, with the reason it cannot fail.
 #![warn(clippy::indexing_slicing, clippy::cast_possible_truncation)]
-// Index loops over the six channels read like the equations they implement.
-#![allow(clippy::needless_range_loop)]
 
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
 use kernel::{CmdStatus, Component, ComponentKind};

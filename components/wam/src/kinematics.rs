@@ -395,7 +395,11 @@ pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
 
 #[cfg(test)]
 // Tests may index and cast freely: a panic there is a failed test.
-#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
+#[allow(
+    clippy::indexing_slicing,
+    clippy::cast_possible_truncation,
+    clippy::needless_range_loop
+)]
 mod tests {
     use super::*;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
