@@ -854,3 +854,20 @@ fn a_moving_target_within_the_speed_limit_is_followed_exactly() {
         assert_eq!(c.qd, qd);
     }
 }
+
+/// A tiny homing speed (inside the declared 0 ..= 4 rad/s) once overflowed the homing
+/// cycle count (`+ 1` on a saturated count); it now saturates and homing goes on.
+#[test]
+fn a_tiny_home_speed_does_not_overflow() {
+    let mut r = Rig::enabled();
+    assert_eq!(
+        r.h.command(ArmDriverCmd::Home {
+            speed_rad_s: 1e-300
+        }),
+        None
+    );
+    for _ in 0..3 {
+        r.target(Q0, [0.0; N_JOINTS]);
+        let _ = r.cycle();
+    }
+}
