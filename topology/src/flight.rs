@@ -109,6 +109,39 @@ kernel::topology! {
     }
 }
 
+/// The flight's telemetry channel groups for the downlink scheduler (`ground/LINK.md`):
+/// group 0 (fast, control): every `ctrl` channel, `arm.Q`, `arm.TIP_POSE`, `ft.WRENCH`,
+/// `reg.ALPHA_E_DEG`; group 2 (housekeeping): every service's channels (health, counters,
+/// link: instance bases from `0x0100_0000`); group 1: the rest. Ids are instance base plus
+/// local id, as in the deployment above.
+pub fn flight_tlm_groups() -> link::TlmGroups {
+    use link::GroupRule;
+    const fn one(id: u32, group: u8) -> GroupRule {
+        GroupRule {
+            first: id,
+            last: id,
+            group,
+        }
+    }
+    let rules = [
+        GroupRule {
+            first: 0x4000,
+            last: 0x4fff,
+            group: 0,
+        },
+        one(0x2000, 0), // arm.Q
+        one(0x2007, 0), // arm.TIP_POSE
+        one(0x3000, 0), // ft.WRENCH
+        one(0x5000, 0), // reg.ALPHA_E_DEG
+        GroupRule {
+            first: 0x0100_0000,
+            last: 0x01ff_ffff,
+            group: 2,
+        },
+    ];
+    link::TlmGroups::new(&rules, 1).unwrap_or_default()
+}
+
 /// The commands the secure uplink sends on loss of signal: (instance, command name).
 pub const LOS_HOLD_COMMANDS: [(&str, &str); 2] = [("ctrl", "STOP"), ("teleop", "CLEAR")];
 
@@ -239,6 +272,7 @@ impl<H: ArmHardware> Flight<H> {
                 key: l.key,
                 first_seq: l.downlink_first_seq,
                 utc_offset_us: l.utc_offset_us,
+                groups: flight_tlm_groups(),
             }),
         }))
     }

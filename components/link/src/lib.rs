@@ -16,6 +16,6 @@ pub mod downlink;
 pub mod frame;
 pub mod uplink;
 
-pub use downlink::{DownlinkConfig, SecureDownlink};
+pub use downlink::{DownlinkConfig, GroupRule, SecureDownlink, TlmGroups};
 pub use frame::{Direction, FrameBuf, LinkKey, Reject, ReplayWindow};
 pub use uplink::{SecureUplink, UplinkConfig};

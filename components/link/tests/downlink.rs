@@ -11,7 +11,7 @@ use kernel::svc::link::Frame;
 use kernel::{CmdStatus, Time, TimeBase, Value};
 use link::downlink::{DownlinkEvent, DownlinkParam, DownlinkTlm};
 use link::frame::{self, Direction};
-use link::{DownlinkConfig, LinkKey, SecureDownlink};
+use link::{DownlinkConfig, GroupRule, LinkKey, SecureDownlink, TlmGroups};
 
 const T0: u64 = 1_800_000_000_000_000;
 
@@ -24,6 +24,7 @@ fn downlink(budget: u32) -> Harness<SecureDownlink> {
         key: key(),
         first_seq: 100,
         utc_offset_us: T0,
+        groups: TlmGroups::default(),
     }));
     h.load_defaults();
     assert_eq!(h.set_param(DownlinkParam::BudgetBps(budget)), CmdStatus::Ok);
@@ -151,4 +152,153 @@ fn a_budget_too_small_for_the_stream_drops_and_counts_by_reason() {
     h.advance_us(100_000);
     h.schedule();
     assert_eq!(h.tlm(DownlinkTlm::DropTxFull), Some(h.comp.drops()[2]));
+}
+
+/// Group 0: ids 0x4000..=0x4fff (fast); group 2: 0x0100_0000 and up (housekeeping); the
+/// rest group 1.
+fn grouped(budget: u32) -> Harness<SecureDownlink> {
+    let rules = [
+        GroupRule {
+            first: 0x4000,
+            last: 0x4fff,
+            group: 0,
+        },
+        GroupRule {
+            first: 0x0100_0000,
+            last: 0x01ff_ffff,
+            group: 2,
+        },
+    ];
+    let mut h = Harness::new(SecureDownlink::new(DownlinkConfig {
+        key: key(),
+        first_seq: 100,
+        utc_offset_us: T0,
+        groups: TlmGroups::new(&rules, 1).unwrap(),
+    }));
+    h.load_defaults();
+    assert_eq!(h.set_param(DownlinkParam::BudgetBps(budget)), CmdStatus::Ok);
+    h
+}
+
+/// One packing cycle's packet: `fast` channels of group 0 and `slow` of group 2, mixed.
+fn mixed(fast: u32, slow: u32) -> Frame {
+    let mut t = TlmPacket::default();
+    for i in 0..fast.max(slow) {
+        for id in [
+            (i < fast).then_some(0x4000 + i),
+            (i < slow).then_some(0x0100_0000 + i),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            t.entries
+                .push(TlmEntry {
+                    id,
+                    time: Time::zero(TimeBase::Sim),
+                    value: kernel::TlmValue::from(Value::F64(1.5)),
+                })
+                .unwrap();
+        }
+    }
+    packet(Body::Telemetry(t))
+}
+
+/// Runs `cycles` packing cycles at 10 Hz; returns the telemetry packets received, as
+/// (fast entries, slow entries) each.
+fn run_cycles(h: &mut Harness<SecureDownlink>, cycles: usize) -> Vec<(usize, usize)> {
+    h.schedule();
+    let mut got = Vec::new();
+    for _ in 0..cycles {
+        h.advance_us(100_000);
+        h.invoke(|c, ctx| c.on_frame(ctx, 0, &mixed(6, 14)));
+        h.schedule();
+        for p in drain(h) {
+            let Body::Telemetry(t) = p.body else {
+                panic!("not telemetry: {p:?}")
+            };
+            let fast = t.entries.iter().filter(|e| e.id < 0x0100_0000).count();
+            got.push((fast, t.entries.len() - fast));
+        }
+    }
+    got
+}
+
+#[test]
+fn under_a_small_budget_the_fast_group_keeps_its_rate_and_housekeeping_degrades() {
+    // Demand: the whole of a cycle's packet (20 entries) every 100 ms is more than 3.4 kB/s;
+    // the fast part (6 entries) alone is well under it.
+    let whole = (mixed(6, 14).len() + frame::HEADER + frame::MAC) * 10;
+    let fast_only = (mixed(6, 0).len() + frame::HEADER + frame::MAC) * 10;
+    let budget = 3400;
+    assert!(
+        whole > budget && fast_only < budget / 2,
+        "{whole} {fast_only}"
+    );
+    let mut h = grouped(budget as u32);
+    let got = run_cycles(&mut h, 100);
+    // Every packet is one group's: the scheduler split the mixed packets.
+    assert!(
+        got.iter()
+            .all(|&(f, s)| (f == 6 && s == 0) || (f == 0 && s == 14))
+    );
+    let fast = got.iter().filter(|p| p.0 > 0).count();
+    let slow = got.iter().filter(|p| p.1 > 0).count();
+    // The fast group kept its 10 Hz: every cycle's fast packet went down (the last one
+    // may still wait for budget), none dropped.
+    assert!(fast >= 99, "fast packets {fast}");
+    let g0 = h.comp.group_stats(0);
+    assert_eq!((g0.drop_full, g0.drop_rate, g0.drop_tx), (0, 0, 0));
+    assert_eq!(g0.sent as usize, fast);
+    // Housekeeping got what was left: fewer packets, its queue overflowing (oldest first),
+    // counted by group and reason.
+    let g2 = h.comp.group_stats(2);
+    assert!(slow < 90 && slow > 0, "slow packets {slow}");
+    assert!(g2.drop_full > 0);
+    assert_eq!(g2.sent as usize, slow);
+    assert_eq!(g2.drop_full as usize + slow + g2.queued as usize, 100);
+    assert_eq!(h.comp.drops()[1], g2.drop_full);
+    h.advance_us(100_000);
+    h.schedule();
+    assert_eq!(
+        h.tlm(DownlinkTlm::GroupDropFull),
+        Some([0, 0, g2.drop_full])
+    );
+    // The budget held over the 10 s.
+    assert!(h.comp.bytes <= 10 * budget as u64 + 2 * frame::MAX_FRAME as u64);
+
+    // The same stream with the priorities swapped: now the control group is the one
+    // that degrades (the priority, not the ids, decides).
+    let mut h = grouped(budget as u32);
+    assert_eq!(h.set_param(DownlinkParam::G0Priority(9)), CmdStatus::Ok);
+    let got = run_cycles(&mut h, 100);
+    let fast = got.iter().filter(|p| p.0 > 0).count();
+    assert!(fast < 90, "fast packets {fast}");
+    assert!(h.comp.group_stats(0).drop_full > 0);
+    assert_eq!(h.comp.group_stats(2).drop_full, 0);
+}
+
+#[test]
+fn a_group_rate_limit_decimates_its_packing_cycles_and_counts_them() {
+    let mut h = grouped(1_000_000);
+    assert_eq!(h.set_param(DownlinkParam::G2RateHz(1.0)), CmdStatus::Ok);
+    let got = run_cycles(&mut h, 50);
+    let fast = got.iter().filter(|p| p.0 > 0).count();
+    let slow = got.iter().filter(|p| p.1 > 0).count();
+    // 5 s at 10 Hz: every fast cycle, one housekeeping cycle a second.
+    assert_eq!(fast, 50);
+    assert_eq!(slow, 5);
+    assert_eq!(h.comp.group_stats(2).drop_rate, 45);
+    assert_eq!(h.comp.group_stats(0).drop_rate, 0);
+    h.advance_us(100_000);
+    h.schedule();
+    assert_eq!(h.tlm(DownlinkTlm::GroupDropRate), Some([0, 0, 45]));
+    assert_eq!(h.tlm(DownlinkTlm::GroupSent), Some([50, 0, 5]));
+    // A packet wholly in one group goes down as it came (no re-encoding).
+    let mut h = grouped(1_000_000);
+    h.schedule();
+    h.advance_us(100_000);
+    let f = mixed(6, 0);
+    h.invoke(|c, ctx| c.on_frame(ctx, 0, &f));
+    let out = drain(&mut h);
+    assert_eq!(out, vec![Packet::decode(&f).unwrap()]);
 }
