@@ -7,54 +7,12 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-fn require_netns() {
-    let dev = std::fs::read_to_string("/proc/self/net/dev").unwrap();
-    let ifaces: Vec<&str> = dev
-        .lines()
-        .skip(2)
-        .filter_map(|l| l.split(':').next())
-        .map(str::trim)
-        .collect();
-    assert!(
-        ifaces.iter().all(|i| *i == "lo"),
-        "udpm tests must run inside a private network namespace: scripts/netns.sh cargo test -p testbed --offline ({ifaces:?})"
-    );
-}
+mod common;
 
-/// The `ground` binary, next to `flight` (built on demand if the workspace was not).
-fn ground_bin() -> PathBuf {
-    let flight = PathBuf::from(env!("CARGO_BIN_EXE_flight"));
-    let g = flight.with_file_name("ground");
-    if !g.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let profile_release = flight
-            .parent()
-            .and_then(|p| p.file_name())
-            .is_some_and(|n| n == "release");
-        let mut c = Command::new(cargo);
-        c.args(["build", "--offline", "-p", "ground", "--bin", "ground"]);
-        if profile_release {
-            c.arg("--release");
-        }
-        assert!(
-            c.status().unwrap().success(),
-            "could not build the ground binary"
-        );
-    }
-    g
-}
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+use common::*;
 
 #[test]
 fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
