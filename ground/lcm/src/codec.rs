@@ -160,6 +160,7 @@ impl<'a> Decoder<'a> {
         self.buf.len() - self.pos
     }
     /// Takes the next `n` bytes.
+    #[inline]
     pub fn take(&mut self, n: usize) -> Result<&'a [u8], DecodeError> {
         if self.remaining() < n {
             return Err(DecodeError::Truncated {
@@ -170,6 +171,15 @@ impl<'a> Decoder<'a> {
         let s = &self.buf[self.pos..self.pos + n];
         self.pos += n;
         Ok(s)
+    }
+    /// Takes the next `N` bytes as an array reference: one bounds check for a run of
+    /// fixed-size members, which generated code then reads at constant offsets.
+    #[inline]
+    pub fn take_array<const N: usize>(&mut self) -> Result<&'a [u8; N], DecodeError> {
+        let offset = self.pos;
+        self.take(N)?
+            .try_into()
+            .map_err(|_| DecodeError::Truncated { offset, needed: N })
     }
     read_be!(i16, i16, 2);
     read_be!(i32, i32, 4);

@@ -312,3 +312,81 @@ fn typed_messages_round_trip_with_lcm_gen_python_classes() {
         "our encoding equals the reference's byte for byte"
     );
 }
+
+/// The types generated from `tests/data/coverage.lcm` by build.rs (the same generator as
+/// the ground types), to check the generator on every feature against lcm-gen's classes.
+#[allow(
+    dead_code,
+    missing_docs,
+    clippy::identity_op,
+    clippy::erasing_op,
+    clippy::approx_constant
+)]
+mod cov {
+    use lcm::LcmType;
+    use lcm::codec::{DecodeError, Decoder, EncodeError, Encoder};
+    include!(concat!(env!("OUT_DIR"), "/coverage_types.rs"));
+}
+
+#[test]
+fn generated_coverage_types_match_lcm_gen_byte_for_byte() {
+    let dir = tempdir("cov");
+    let cov_lcm = common::repo().join("ground/lcm/tests/data/coverage.lcm");
+    let st = std::process::Command::new(venv_bin("lcm-gen"))
+        .args(["--python", "--ppath"])
+        .arg(&dir)
+        .arg(&cov_lcm)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let s = script("ref_types.py");
+    let out = python(&[s.to_str().unwrap(), dir.to_str().unwrap(), "fingerprints"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let reference: BTreeMap<String, String> = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        reference["cov.everything_t"],
+        format!("{:016x}", cov::EverythingT::FINGERPRINT)
+    );
+    assert_eq!(
+        reference["cov.inner_t"],
+        format!("{:016x}", cov::InnerT::FINGERPRINT)
+    );
+    assert_eq!(
+        reference["cov.self_ref_t"],
+        format!("{:016x}", cov::SelfRefT::FINGERPRINT)
+    );
+    let out = python(&[
+        s.to_str().unwrap(),
+        dir.to_str().unwrap(),
+        "encode_everything",
+    ])
+    .output()
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let hex = String::from_utf8(out.stdout).unwrap();
+    let hex = hex.trim();
+    let bytes: Vec<u8> = (0..hex.len() / 2)
+        .map(|i| u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap())
+        .collect();
+    let e = cov::EverythingT::decode(&bytes).unwrap();
+    assert_eq!(
+        (e.i8, e.i16, e.n, e.i64, e.b),
+        (-5, -300, 2, -(1 << 40), 200)
+    );
+    assert_eq!(e.s, "h\u{e9}llo");
+    assert_eq!(e.grid2, [vec![1.0, 2.0, 3.0], vec![4.0, 5.0, 6.0]]);
+    assert_eq!(e.grid[1], [4.5, 5.5, 6.5, 7.5]);
+    assert_eq!(e.qualified[1][0].s, "q10");
+    assert_eq!(e.many[1].a, 3);
+    assert_eq!(
+        e.encode().unwrap(),
+        bytes,
+        "our encoding equals the reference's byte for byte"
+    );
+}

@@ -3,6 +3,7 @@ Usage:
   ref_types.py PPATH fingerprints          -> JSON {full_name: fingerprint hex} for every type
   ref_types.py PPATH decode_telemetry HEX  -> JSON of the decoded ground.telemetry_t fields
   ref_types.py PPATH encode_packet         -> hex of an encoded ground.packet_t
+  ref_types.py PPATH encode_everything     -> hex of an encoded cov.everything_t (tests/data)
 """
 import importlib
 import json
@@ -48,6 +49,27 @@ def main():
         p.data = bytes(range(200))
         p.len = len(p.data)
         print(p.encode().hex())
+    elif cmd == "encode_everything":
+        from cov import everything_t, inner_t
+
+        def inner(a, s):
+            i = inner_t()
+            i.a = a
+            i.s = s
+            return i
+        e = everything_t()
+        e.i8, e.i16, e.n, e.i64, e.b = -5, -300, 2, -(1 << 40), 200
+        e.f, e.d, e.s, e.flag = 1.5, -2.25, "h\u00e9llo", True
+        e.fixed = [1.0, 2.0, 3.0]
+        e.var_by_n = [7, -8]
+        e.m = 3
+        e.grid = [[0.5, 1.5, 2.5, 3.5], [4.5, 5.5, 6.5, 7.5]]
+        e.grid2 = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+        e.one = inner(1, "one")
+        e.many = [inner(2, "a"), inner(3, "")]
+        e.qualified = [[inner(4, "q00"), inner(5, "q01")], [inner(6, "q10"), inner(7, "q11")]]
+        e.a_rather_long_member_name_for_the_hash_of_the_struct_ok = 42
+        print(e.encode().hex())
     else:
         sys.exit("unknown command " + cmd)
 
