@@ -8,7 +8,7 @@ use std::net::SocketAddr;
 use lcm::LcmType;
 use lcm::eventlog::{LogReader, LogWriter};
 use lcm::schema::Schema;
-use lcm::types::{PacketT, TelemetryT};
+use lcm::types::{PacketT, TelemetryT, sample_telemetry};
 use lcm::wire::{self, Complete, Limits, Reassembler};
 use proptest::prelude::*;
 
@@ -187,4 +187,54 @@ proptest! {
         }
         let _ = Schema::parse(&String::from_utf8_lossy(&bytes));
     }
+
+    #[test]
+    fn mutated_messages_into_generated_decoders(
+        flips in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
+        cut in any::<prop::sample::Index>(),
+    ) {
+        // A valid message with a few bytes changed, then maybe truncated: the generated
+        // decoders return an error or a value that re-encodes to exactly those bytes.
+        let mut b = sample_telemetry(3).encode().unwrap();
+        for (i, v) in &flips {
+            let k = 8 + i.index(b.len() - 8);
+            b[k] = *v;
+        }
+        if let Ok(t) = TelemetryT::decode(&b) {
+            let mut again = t.encode().unwrap();
+            // `boolean` decodes any nonzero byte as true and re-encodes it as 1.
+            prop_assert_eq!(again[8 + 13], u8::from(b[8 + 13] != 0));
+            again[8 + 13] = b[8 + 13];
+            prop_assert_eq!(again, b.clone());
+        }
+        let short = &b[..cut.index(b.len())];
+        prop_assert!(TelemetryT::decode(short).is_err());
+        let mut e = cov::EverythingT::default();
+        e.n = 1;
+        e.var_by_n = vec![5];
+        e.grid = vec![[1.0; 4]];
+        e.many = vec![cov::InnerT { a: 1, s: "x".into() }];
+        e.qualified = [vec![cov::InnerT::default()], vec![cov::InnerT::default()]];
+        let mut b = e.encode().unwrap();
+        for (i, v) in &flips {
+            let k = 8 + i.index(b.len() - 8);
+            b[k] = *v;
+        }
+        let _ = cov::EverythingT::decode(&b);
+        let _ = cov::SelfRefT::decode(&b);
+    }
+}
+
+/// The types generated from `tests/data/coverage.lcm` (see build.rs).
+#[allow(
+    dead_code,
+    missing_docs,
+    clippy::identity_op,
+    clippy::erasing_op,
+    clippy::approx_constant
+)]
+mod cov {
+    use lcm::LcmType;
+    use lcm::codec::{DecodeError, Decoder, EncodeError, Encoder};
+    include!(concat!(env!("OUT_DIR"), "/coverage_types.rs"));
 }
