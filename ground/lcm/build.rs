@@ -303,6 +303,51 @@ impl Gen<'_> {
         }
     }
 
+    /// Statements writing the fixed-size value `v` (a place at depth 0, else a reference)
+    /// into the byte buffer expression `b` at `off`.
+    #[allow(clippy::too_many_arguments)]
+    fn write_fixed(
+        &self,
+        st: &Struct,
+        t: &str,
+        dims: &[Dim],
+        v: &str,
+        depth: usize,
+        b: &str,
+        off: &str,
+        out: &mut String,
+    ) {
+        if let Some((_, rest)) = dims.split_first() {
+            let elem = self
+                .member_fixed(st, t, rest, 0)
+                .ok()
+                .flatten()
+                .unwrap_or(0);
+            let (i, x) = (format!("i{depth}"), format!("x{depth}"));
+            let idx = if elem == 1 {
+                i.clone()
+            } else {
+                format!("{i} * {elem}")
+            };
+            let _ = writeln!(out, "for ({i}, {x}) in {v}.iter().enumerate() {{");
+            self.write_fixed(st, t, rest, &x, depth + 1, b, &add(off, &idx), out);
+            let _ = writeln!(out, "}}");
+            return;
+        }
+        let star = if depth == 0 { "" } else { "*" };
+        match prim(t) {
+            Some(("bool", _)) => {
+                let _ = writeln!(out, "wr({b}, {off}, [u8::from({star}{v})]);");
+            }
+            Some(_) => {
+                let _ = writeln!(out, "wr({b}, {off}, {v}.to_be_bytes());");
+            }
+            None => {
+                let _ = writeln!(out, "{v}.write_fixed({b}, {off});");
+            }
+        }
+    }
+
     /// Statements decoding a value of `t`/`dims` from `d` into `let {var}`, for members that
     /// are not (entirely) fixed-size. `field` names the member in errors.
     fn decode_general(
@@ -389,6 +434,7 @@ impl Gen<'_> {
     #[allow(clippy::too_many_arguments)]
     fn encode(
         &self,
+        st: &Struct,
         t: &str,
         dims: &[Dim],
         v: &str,
@@ -430,8 +476,17 @@ impl Gen<'_> {
             return Ok(());
         }
         let x = format!("x{depth}");
+        if let Some(n) = self.member_fixed(st, t, rest, 0)? {
+            let mut w = String::new();
+            self.write_fixed(st, t, rest, &x, depth + 1, "&mut b", "0", &mut w);
+            let _ = writeln!(
+                out,
+                "for {x} in {v}.iter() {{\nlet mut b = [0u8; {n}];\n{w}e.bytes(&b);\n}}"
+            );
+            return Ok(());
+        }
         let _ = writeln!(out, "for {x} in {v}.iter() {{");
-        self.encode(t, rest, &x, field, lens, depth + 1, out)?;
+        self.encode(st, t, rest, &x, field, lens, depth + 1, out)?;
         let _ = writeln!(out, "}}");
         Ok(())
     }
@@ -587,6 +642,35 @@ impl Gen<'_> {
                 .map(|m| format!("{}: m_{}", ident(&m.name), m.name))
                 .collect();
             let _ = writeln!(out, "        {name} {{ {} }}\n    }}", list.join(", "));
+            let _ = writeln!(
+                out,
+                "    #[inline]\n    fn write_fixed(&self, b: &mut [u8], off: usize) {{"
+            );
+            if st.members.is_empty() {
+                let _ = writeln!(out, "        let _ = (b, off);");
+            }
+            let mut o = 0;
+            let mut w = String::new();
+            for m in &st.members {
+                let v = format!("self.{}", ident(&m.name));
+                self.write_fixed(
+                    st,
+                    &m.type_name,
+                    &m.dims,
+                    &v,
+                    0,
+                    "b",
+                    &add("off", &o.to_string()),
+                    &mut w,
+                );
+                o += self
+                    .member_fixed(st, &m.type_name, &m.dims, 0)?
+                    .unwrap_or(0);
+            }
+            for line in w.lines() {
+                let _ = writeln!(out, "        {line}");
+            }
+            let _ = writeln!(out, "    }}");
         }
         let _ = writeln!(out, "}}\n");
 
@@ -646,14 +730,49 @@ impl Gen<'_> {
                 }
             }
         }
-        for m in &st.members {
-            if let Some(local) = lens.get(&m.name) {
-                let (lt, _) = prim(&m.type_name).ok_or("length type")?;
-                let _ = writeln!(body, "e.{lt}({local});");
+        if fixed.is_some() {
+            let _ = writeln!(
+                body,
+                "let mut b = [0u8; Self::ENCODED_SIZE];\nself.write_fixed(&mut b, 0);\ne.bytes(&b);"
+            );
+        }
+        let mut i = 0;
+        while fixed.is_none() && i < st.members.len() {
+            // A run of fixed-size members: written into a stack array, appended at once.
+            let mut run = String::new();
+            let mut size = 0;
+            while let Some(m) = st.members.get(i) {
+                let Some(n) = self.member_fixed(st, &m.type_name, &m.dims, 0)? else {
+                    break;
+                };
+                let v = match lens.get(&m.name) {
+                    Some(local) => local.clone(),
+                    None => format!("self.{}", ident(&m.name)),
+                };
+                self.write_fixed(
+                    st,
+                    &m.type_name,
+                    &m.dims,
+                    &v,
+                    0,
+                    "&mut b",
+                    &size.to_string(),
+                    &mut run,
+                );
+                size += n;
+                i += 1;
+            }
+            if size > 0 {
+                let _ = writeln!(
+                    body,
+                    "{{\nlet mut b = [0u8; {size}];\n{run}e.bytes(&b);\n}}"
+                );
                 continue;
             }
+            let m = &st.members[i];
             let v = format!("self.{}", ident(&m.name));
-            self.encode(&m.type_name, &m.dims, &v, &m.name, &lens, 0, &mut body)?;
+            self.encode(st, &m.type_name, &m.dims, &v, &m.name, &lens, 0, &mut body)?;
+            i += 1;
         }
         let _ = writeln!(body, "Ok(())");
         for line in body.lines() {
@@ -754,6 +873,16 @@ fn generate(schema: &Schema, docs: &Docs, sources: &[String]) -> Result<String, 
          #[inline(always)]\n\
          fn rd<const N: usize>(b: &[u8], off: usize) -> [u8; N] {{\n\
          \x20   b.get(off..off + N).and_then(|s| s.try_into().ok()).unwrap_or([0; N])\n\
+         }}\n"
+    );
+    let _ = writeln!(
+        out,
+        "/// Writes `v` at `off..off + N` of `b`; callers size `b` so that it always fits.\n\
+         #[inline(always)]\n\
+         fn wr<const N: usize>(b: &mut [u8], off: usize, v: [u8; N]) {{\n\
+         \x20   if let Some(s) = b.get_mut(off..off + N) {{\n\
+         \x20       s.copy_from_slice(&v);\n\
+         \x20   }}\n\
          }}\n"
     );
     let _ = writeln!(

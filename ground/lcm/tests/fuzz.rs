@@ -209,12 +209,14 @@ proptest! {
         }
         let short = &b[..cut.index(b.len())];
         prop_assert!(TelemetryT::decode(short).is_err());
-        let mut e = cov::EverythingT::default();
-        e.n = 1;
-        e.var_by_n = vec![5];
-        e.grid = vec![[1.0; 4]];
-        e.many = vec![cov::InnerT { a: 1, s: "x".into() }];
-        e.qualified = [vec![cov::InnerT::default()], vec![cov::InnerT::default()]];
+        let e = cov::EverythingT {
+            n: 1,
+            var_by_n: vec![5],
+            grid: vec![[1.0; 4]],
+            many: vec![cov::InnerT { a: 1, s: "x".into() }],
+            qualified: [vec![cov::InnerT::default()], vec![cov::InnerT::default()]],
+            ..Default::default()
+        };
         let mut b = e.encode().unwrap();
         for (i, v) in &flips {
             let k = 8 + i.index(b.len() - 8);
