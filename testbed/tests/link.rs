@@ -66,6 +66,11 @@ impl Ground {
         }
     }
 
+    /// A ground on a link without delay.
+    fn direct(run: &mut FlightRun, key: &Path) -> Self {
+        Self::new(run, key, DelayConfig::delay(0.0), DelayConfig::delay(0.0))
+    }
+
     fn at(&self, run: &FlightRun) -> Instant {
         self.base + Duration::from_secs_f64(run.time_s())
     }
@@ -180,12 +185,7 @@ fn a_command_round_trip_through_the_delay_line_is_the_two_delays() {
 fn every_attack_is_refused_with_its_reason_and_reaches_no_dispatcher() {
     let key = key_file("attacks");
     let mut run = flight(&key);
-    let mut g = Ground::new(
-        &mut run,
-        &key,
-        DelayConfig::delay(0.0),
-        DelayConfig::delay(0.0),
-    );
+    let mut g = Ground::direct(&mut run, &key);
     g.run_until(&mut run, 0.5, |_, _| {});
     let good = g.send(&run, Some(cmd("cmd_disp.NOOP", &[], 1)));
     g.run_until(&mut run, 0.6, |_, _| {});
@@ -271,12 +271,7 @@ fn every_attack_is_refused_with_its_reason_and_reaches_no_dispatcher() {
 fn a_restart_refuses_the_frames_accepted_before() {
     let key = key_file("restart");
     let mut run = flight(&key);
-    let mut g = Ground::new(
-        &mut run,
-        &key,
-        DelayConfig::delay(0.0),
-        DelayConfig::delay(0.0),
-    );
+    let mut g = Ground::direct(&mut run, &key);
     g.run_until(&mut run, 0.2, |_, _| {});
     let f = g.send(&run, Some(cmd("cmd_disp.NOOP", &[], 1)));
     g.run_until(&mut run, 0.3, |_, _| {});
@@ -284,12 +279,7 @@ fn a_restart_refuses_the_frames_accepted_before() {
     drop(run);
     // The same captured frame against the restarted flight software.
     let mut run = flight(&key);
-    let mut g2 = Ground::new(
-        &mut run,
-        &key,
-        DelayConfig::delay(0.0),
-        DelayConfig::delay(0.0),
-    );
+    let mut g2 = Ground::direct(&mut run, &key);
     g2.send_raw(&run, &f);
     g2.run_until(&mut run, 0.1, |_, _| {});
     assert_eq!(run.topo.uplink.comp.rejected(Reject::Replay), 1);
@@ -456,12 +446,7 @@ fn the_embedded_operator_over_a_keyed_link_is_accepted_and_moves_the_arm() {
 fn arbitrary_bytes_and_mutated_frames_on_the_uplink_never_reach_the_dispatcher() {
     let key = key_file("fuzz");
     let mut run = flight(&key);
-    let mut g = Ground::new(
-        &mut run,
-        &key,
-        DelayConfig::delay(0.0),
-        DelayConfig::delay(0.0),
-    );
+    let mut g = Ground::direct(&mut run, &key);
     g.run_until(&mut run, 0.3, |_, _| {});
     let base = dispatched(&run);
     let valid = g.frame(&run, Some(cmd("ctrl.STOP", &[], 9)));

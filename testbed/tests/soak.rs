@@ -37,18 +37,7 @@ fn ten_minutes_at_1_khz_over_udpm_neither_grow_nor_lose() {
         .unwrap_or(600)
         .max(60);
     let ground = ground_bin();
-    let dir = std::env::temp_dir().join(format!("fsw-soak-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let key = dir.join("link.key");
-    assert!(
-        Command::new(&ground)
-            .arg("keygen")
-            .arg(&key)
-            .status()
-            .unwrap()
-            .success()
-    );
+    let (dir, key) = fresh_key(&ground, "fsw-soak");
     let g_url = "udpm://239.255.76.67:7751?ttl=0&recv_buf_size=2097152";
     let f_url = "udpm://239.255.76.67:7752?ttl=0&recv_buf_size=2097152";
     let scenario = testbed::run::scenario_dir().join("correction_14.toml");

@@ -18,18 +18,7 @@ use common::*;
 fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
     require_netns();
     let ground = ground_bin();
-    let dir = std::env::temp_dir().join(format!("fsw-udpm-link-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let key = dir.join("link.key");
-    assert!(
-        Command::new(&ground)
-            .arg("keygen")
-            .arg(&key)
-            .status()
-            .unwrap()
-            .success()
-    );
+    let (_dir, key) = fresh_key(&ground, "fsw-udpm-link");
     let g_url = "udpm://239.255.76.67:7741?ttl=0&recv_buf_size=2097152";
     let f_url = "udpm://239.255.76.67:7742?ttl=0&recv_buf_size=2097152";
     let scenario = testbed::run::scenario_dir().join("correction_14.toml");

@@ -10,39 +10,13 @@
 use kernel::packet::CommandPacket;
 use topology::flight::{Flight, FlightConfig};
 use wam::kinematics::WamModel;
-use wam::{ArmHardware, FtCounts, JointCmd, JointFeedback, Jr3Scaling, Refusal, ToolMass};
+use wam::{Jr3Scaling, ToolMass};
 
 /// A pose well inside the limits.
 const Q0: [f64; 7] = [0.3, 0.7, -0.2, 1.5, 0.1, 0.4, -0.6];
 
-struct Recorder {
-    q: [f64; 7],
-    seq: u64,
-    applied: Vec<JointCmd>,
-}
-
-impl ArmHardware for Recorder {
-    fn cycle(&mut self, cmd: &JointCmd) -> Result<(), Refusal> {
-        self.applied.push(*cmd);
-        self.q = cmd.q;
-        self.seq += 1;
-        Ok(())
-    }
-    fn feedback(&self) -> JointFeedback {
-        JointFeedback {
-            q: self.q,
-            qd: [0.0; 7],
-            seq: self.seq,
-        }
-    }
-    fn ft_counts(&self) -> FtCounts {
-        FtCounts {
-            counts: [0.0; 6],
-            saturated: [false; 6],
-            seq: self.seq,
-        }
-    }
-}
+/// The recording fake hardware (a perfect servo).
+type Recorder = testkit::RecordingArm;
 
 type Fl = Flight<Recorder>;
 
@@ -60,11 +34,7 @@ fn tick(topo: &mut Fl, clock: &mut kernel::SimClock) {
 
 #[test]
 fn a_step_in_the_target_at_tick_k_is_the_hardware_command_of_tick_k() {
-    let hw = Recorder {
-        q: Q0,
-        seq: 0,
-        applied: Vec::new(),
-    };
+    let hw = Recorder::at(Q0);
     let config = FlightConfig::new(
         hw,
         WamModel::nominal(),

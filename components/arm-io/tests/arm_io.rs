@@ -6,47 +6,13 @@
 
 use arm_io::{ArmIo, ArmIoEvent, ArmIoOut, ArmIoTlm};
 use kernel::harness::Harness;
-use wam::{ArmHardware, FtCounts, JointCmd, JointFeedback, Refusal};
+use wam::JointCmd;
 
-/// A perfect servo: each cycle the arm is where it was commanded.
-struct Fake {
-    q: [f64; 7],
-    seq: u64,
-    applied: Vec<JointCmd>,
-}
-
-impl ArmHardware for Fake {
-    fn cycle(&mut self, cmd: &JointCmd) -> Result<(), Refusal> {
-        self.applied.push(*cmd);
-        self.seq += 1;
-        if cmd.q.iter().any(|x| !x.is_finite()) {
-            return Err(Refusal::NonFinite);
-        }
-        self.q = cmd.q;
-        Ok(())
-    }
-    fn feedback(&self) -> JointFeedback {
-        JointFeedback {
-            q: self.q,
-            qd: [0.0; 7],
-            seq: self.seq,
-        }
-    }
-    fn ft_counts(&self) -> FtCounts {
-        FtCounts {
-            counts: [self.seq as f64; 6],
-            saturated: [false; 6],
-            seq: self.seq,
-        }
-    }
-}
+/// A perfect servo that records what it is given (`testkit::RecordingArm`).
+type Fake = testkit::RecordingArm;
 
 fn harness() -> Harness<ArmIo<Fake>> {
-    Harness::new(ArmIo::new(Fake {
-        q: [0.1; 7],
-        seq: 0,
-        applied: Vec::new(),
-    }))
+    Harness::new(ArmIo::new(Fake::at([0.1; 7])))
 }
 
 #[test]

@@ -51,3 +51,21 @@ impl Drop for Kill {
         let _ = self.0.wait();
     }
 }
+
+/// A fresh directory `name-PID` under the temp dir and a new link key in it, made by
+/// `ground keygen`: (the directory, the key file).
+pub fn fresh_key(ground: &std::path::Path, name: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let key = dir.join("link.key");
+    assert!(
+        Command::new(ground)
+            .arg("keygen")
+            .arg(&key)
+            .status()
+            .unwrap()
+            .success()
+    );
+    (dir, key)
+}

@@ -1,4 +1,5 @@
-//! What the project's tests share, written once.
+//! What the project's tests share, written once: the counting allocator below, and
+//! [`RecordingArm`], a fake of the arm hardware that records what it is given.
 //!
 //! [`Counting`] is a global allocator that counts the allocations of the current thread
 //! while [`count_allocations`] runs a closure: a test binary installs it
@@ -75,5 +76,61 @@ pub fn assert_counting_works() {
     drop(v);
     if n == 0 {
         panic!("testkit::Counting is not the global allocator of this test binary");
+    }
+}
+
+/// A fake of the arm and its F/T sensor (`wam::ArmHardware`) that records every command it
+/// is given: a perfect servo (each cycle the arm is where it was commanded) that refuses a
+/// non-finite command (recorded all the same, the arm holding), its F/T counts all equal
+/// to its sample counter.
+#[derive(Debug)]
+pub struct RecordingArm {
+    /// The joint positions now.
+    pub q: [f64; wam::N_JOINTS],
+    /// The sample counter (one per cycle).
+    pub seq: u64,
+    /// Every command given to `cycle`, in order.
+    pub applied: Vec<wam::JointCmd>,
+}
+
+impl RecordingArm {
+    /// The arm at rest at `q`, nothing applied yet.
+    pub fn at(q: [f64; wam::N_JOINTS]) -> Self {
+        Self {
+            q,
+            seq: 0,
+            applied: Vec::new(),
+        }
+    }
+}
+
+impl wam::ArmHardware for RecordingArm {
+    fn cycle(&mut self, cmd: &wam::JointCmd) -> Result<(), wam::Refusal> {
+        self.applied.push(*cmd);
+        self.seq += 1;
+        if cmd.q.iter().any(|x| !x.is_finite()) {
+            return Err(wam::Refusal::NonFinite);
+        }
+        self.q = cmd.q;
+        Ok(())
+    }
+
+    fn feedback(&self) -> wam::JointFeedback {
+        wam::JointFeedback {
+            q: self.q,
+            qd: [0.0; wam::N_JOINTS],
+            seq: self.seq,
+        }
+    }
+
+    fn ft_counts(&self) -> wam::FtCounts {
+        // Test counters stay far below 2^53: exact as f64.
+        #[allow(clippy::cast_precision_loss)]
+        let c = self.seq as f64;
+        wam::FtCounts {
+            counts: [c; 6],
+            saturated: [false; 6],
+            seq: self.seq,
+        }
     }
 }
