@@ -94,15 +94,20 @@ impl StiffnessProbe {
         *self = Self::new();
     }
 
-    /// Takes this cycle's commanded depth, normal force and desired force; returns the
-    /// stiffness estimate (N/m) and the rms force error (N) once the window is full and the
-    /// depth moved enough.
-    fn update(&mut self, depth_m: f64, force_n: f64, desired_n: f64) -> Option<(f64, f64)> {
+    /// Counts a cycle; true on the cycles that take a sample (one in [`Self::EVERY`]).
+    fn due(&mut self) -> bool {
         self.cycle += 1;
         if self.cycle < Self::EVERY {
-            return None;
+            return false;
         }
         self.cycle = 0;
+        true
+    }
+
+    /// Takes a sample of the commanded depth, normal force and desired force (on a cycle
+    /// [`Self::due`] said); returns the stiffness estimate (N/m) and the rms force error (N)
+    /// once the window is full and the depth moved enough.
+    fn sample(&mut self, depth_m: f64, force_n: f64, desired_n: f64) -> Option<(f64, f64)> {
         if !(depth_m.is_finite() && force_n.is_finite() && desired_n.is_finite()) {
             self.reset();
             return None;
@@ -465,15 +470,17 @@ impl HybridController {
                 dig = Some(DigInSource::Stall);
             }
             // Pressed through: the commanded depth (the controller's own, unquantized)
-            // against the measured force.
-            let depth = -self.p_cmd.dot(&self.r_mat().column(2));
-            if let Some((k, ring)) = self.stiffness.update(depth, fn_, fd) {
-                // Stiff and ringing: the force loop, tuned for the blanket, bounces on the
-                // plate.
-                let hit = k > p.dig_in_stiffness && ring > p.dig_in_ring;
-                self.stiff_samples = if hit { self.stiff_samples + 1 } else { 0 };
-                if dig.is_none() && self.stiff_samples >= StiffnessProbe::CONFIRM {
-                    dig = Some(DigInSource::Stiffness);
+            // against the measured force, sampled every 10 ms (the depth computed only then).
+            if self.stiffness.due() {
+                let depth = -self.p_cmd.dot(&self.r_mat().column(2));
+                if let Some((k, ring)) = self.stiffness.sample(depth, fn_, fd) {
+                    // Stiff and ringing: the force loop, tuned for the blanket, bounces on
+                    // the plate.
+                    let hit = k > p.dig_in_stiffness && ring > p.dig_in_ring;
+                    self.stiff_samples = if hit { self.stiff_samples + 1 } else { 0 };
+                    if dig.is_none() && self.stiff_samples >= StiffnessProbe::CONFIRM {
+                        dig = Some(DigInSource::Stiffness);
+                    }
                 }
             }
         } else {

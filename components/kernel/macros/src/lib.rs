@@ -532,6 +532,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 fb_deliver.push(quote_spanned! {c.span=>
                     for _ in 0..#kernel::topology::FEEDBACK_DEPTH {
                         let ::core::option::Option::Some(msg) = self.#field.pop() else { break };
+                        delivered = true;
                         if let ::core::option::Option::Some((_, v)) = msg.#port() {
                             let (c, mut ctx) = self.#dst.split(&mut self.bus);
                             c.#handler(&mut ctx, #dp, v);
@@ -821,9 +822,14 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
             }
 
             /// Delivers what the feedback connections latched during the previous cycle.
+            #[allow(unused_mut)]
             fn deliver_feedback(&mut self) {
+                let mut delivered = false;
                 #(#fb_deliver)*
-                self.propagate();
+                // Route what the handlers sent (nothing to do on a cycle without feedback).
+                if delivered {
+                    self.propagate();
+                }
             }
 
             /// Hands a command to the dispatcher as if it came in on the dispatcher's
