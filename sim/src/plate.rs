@@ -1,6 +1,9 @@
 //! The plate and its MLI blanket: true and nominal plate frames, the stiffness field k(x, y)
 //! with seams, and the contact model (normal spring-damper, stiff wall past the blanket,
-//! elasto-plastic friction `mu F_n + F_c` with stick and slip).
+//! elasto-plastic friction `mu F_n + F_c` with stick and slip). Optional MLI effects, each off
+//! by default: thickness variation (a wavy top surface over the flat plate), nonlinear
+//! stiffening under compression, a viscoelastic (Maxwell) branch giving hysteresis, and the
+//! cutting process's normal-force ripple.
 
 use crate::kinematics::{Pose, rot_x, rot_y, rot_z};
 use crate::noise::Noise;
@@ -140,6 +143,50 @@ fn seam_bump(d: f64, width: f64) -> f64 {
     }
 }
 
+/// The blanket's thickness variation: a sum of cosines with wave vectors of random direction
+/// and a length near the dominant wavelength (0.7 to 1.3 of it), scaled to the requested std.
+#[derive(Debug, Clone)]
+pub struct Waviness {
+    modes: Vec<(f64, f64, f64)>,
+    amp: f64,
+}
+
+impl Waviness {
+    /// Modes in the waviness sum.
+    pub const MODES: usize = 8;
+
+    /// The field of std `std_m` and dominant wavelength `wavelength_m`; none when `std_m` is 0
+    /// (no random draws, so scenarios without it are unchanged).
+    pub fn new(std_m: f64, wavelength_m: f64, rng: &mut Noise) -> Option<Self> {
+        if std_m <= 0.0 {
+            return None;
+        }
+        let modes = (0..Self::MODES)
+            .map(|_| {
+                let th = rng.uniform() * 2.0 * core::f64::consts::PI;
+                let kk = 2.0 * core::f64::consts::PI / wavelength_m * (0.7 + 0.6 * rng.uniform());
+                let ph = rng.uniform() * 2.0 * core::f64::consts::PI;
+                (kk * th.cos(), kk * th.sin(), ph)
+            })
+            .collect();
+        Some(Self {
+            modes,
+            amp: std_m * (2.0 / Self::MODES as f64).sqrt(),
+        })
+    }
+
+    /// The thickness offset at plate coordinates (x, y) (m).
+    #[inline]
+    pub fn at(&self, x: f64, y: f64) -> f64 {
+        self.amp
+            * self
+                .modes
+                .iter()
+                .map(|&(kx, ky, ph)| (kx * x + ky * y + ph).cos())
+                .sum::<f64>()
+    }
+}
+
 /// Result of one contact evaluation.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ContactResult {
@@ -178,6 +225,16 @@ pub struct Plate {
     ct: f64,
     anchor: Vector3<f64>,
     anchored: bool,
+    waviness: Option<Waviness>,
+    stiffening: f64,
+    ve_k: f64,
+    ve_tau: f64,
+    ve_force: f64,
+    ripple_std: f64,
+    ripple_tau: f64,
+    ripple: f64,
+    ripple_rng: Option<Noise>,
+    dt: f64,
 }
 
 impl Plate {
@@ -193,10 +250,26 @@ impl Plate {
             r: rt,
             p: o + r0.column(2) * p.offset_m,
         };
+        let field = StiffnessField::new(p, b, rng);
+        // The optional effects draw from the field's stream only when enabled, after the
+        // stiffness field: scenarios without them see the same random numbers as before.
+        let waviness = Waviness::new(b.thickness_variation_m, b.waviness_wavelength_m, rng);
+        let ripple_rng = (b.cutting_ripple_n > 0.0)
+            .then(|| Noise::new((rng.uniform() * 9.007_199_254_740_992e15) as u64, 11));
         Self {
+            waviness,
+            stiffening: b.stiffening_m,
+            ve_k: b.viscoelastic_stiffness_n_per_m,
+            ve_tau: b.viscoelastic_tau_s,
+            ve_force: 0.0,
+            ripple_std: b.cutting_ripple_n,
+            ripple_tau: b.cutting_ripple_tau_s,
+            ripple: 0.0,
+            ripple_rng,
+            dt: 0.0,
             nominal,
             truth,
-            field: StiffnessField::new(p, b, rng),
+            field,
             thickness: b.thickness_m,
             damping: b.damping_n_s_per_m,
             wall: b.wall_stiffness_n_per_m,
@@ -224,32 +297,63 @@ impl Plate {
         &self.field
     }
 
+    /// The thickness variation at true plate coordinates (x, y) (m; 0 without waviness).
+    pub fn thickness_offset(&self, x: f64, y: f64) -> f64 {
+        self.waviness.as_ref().map_or(0.0, |w| w.at(x, y))
+    }
+
+    /// Sets the time step between contact evaluations (s), which the stateful effects
+    /// (viscoelastic branch, cutting ripple) integrate over; 0 (the default) freezes them.
+    pub fn set_step(&mut self, dt_s: f64) {
+        self.dt = dt_s.max(0.0);
+    }
+
     /// Contact force for a tip at `p` moving with `v` (base frame); updates the friction anchor.
     #[inline]
     pub fn contact(&mut self, p: &Vector3<f64>, v: &Vector3<f64>) -> ContactResult {
         let n = self.truth.r.column(2).into_owned();
         let rel = p - self.truth.p;
         let height = n.dot(&rel);
-        let pen = self.thickness - height;
+        let lx = self.truth.r.column(0).dot(&rel);
+        let ly = self.truth.r.column(1).dot(&rel);
+        let thickness = self.thickness + self.thickness_offset(lx, ly);
+        let pen = thickness - height;
         if pen <= 0.0 {
             self.anchored = false;
+            self.ve_force = 0.0;
             return ContactResult {
                 penetration_m: pen,
                 k_local: 0.0,
                 ..ContactResult::default()
             };
         }
-        let lx = self.truth.r.column(0).dot(&rel);
-        let ly = self.truth.r.column(1).dot(&rel);
         let k = self.field.at(lx, ly);
         let pen_rate = -n.dot(v);
-        let dig_in = pen > self.thickness;
-        let mut fnorm = if dig_in {
-            k * self.thickness + self.wall * (pen - self.thickness)
-        } else {
-            k * pen
-        };
+        let dig_in = pen > thickness;
+        let d = pen.min(thickness);
+        let mut fnorm = k * d;
+        if self.stiffening > 0.0 {
+            fnorm *= 1.0 + d / self.stiffening;
+        }
+        if dig_in {
+            fnorm += self.wall * (pen - thickness);
+        }
         fnorm += self.damping * pen_rate;
+        if self.ve_k > 0.0 && self.dt > 0.0 {
+            // Maxwell branch: dF/dt = k_v d' - F / tau (exact decay over the step).
+            let decay = (-self.dt / self.ve_tau).exp();
+            self.ve_force = self.ve_force * decay + self.ve_k * pen_rate * self.dt;
+            fnorm += self.ve_force;
+        }
+        if let Some(rng) = self.ripple_rng.as_mut()
+            && self.dt > 0.0
+        {
+            // Ornstein-Uhlenbeck process of std ripple_std and correlation time ripple_tau.
+            let a = (-self.dt / self.ripple_tau).exp();
+            self.ripple = a * self.ripple + self.ripple_std * (1.0 - a * a).sqrt() * rng.gauss();
+            let vt = (v - n * n.dot(v)).norm();
+            fnorm += self.ripple * (vt / 0.005).min(1.0);
+        }
         let fnorm = fnorm.max(0.0);
         // Elasto-plastic friction: a tangential spring to an anchor that slides when the spring
         // force exceeds mu F_n + F_c (F_c fades in over the first newton of normal force).

@@ -196,6 +196,25 @@ pub struct BlanketSpec {
     pub grid_m: f64,
     /// Seams.
     pub seam: Vec<SeamSpec>,
+    /// Std of the blanket's thickness variation over a flat plate (m): the top surface is
+    /// wavy (quilting, billowing between tie points). 0 (default) = a flat, uniform blanket.
+    pub thickness_variation_m: f64,
+    /// Dominant wavelength of the thickness variation (m).
+    pub waviness_wavelength_m: f64,
+    /// Nonlinear stiffening under compression: the elastic force is `k d (1 + d / s)` for a
+    /// compression `d`, so the secant stiffness doubles at `d = s` (m). 0 (default) = linear.
+    pub stiffening_m: f64,
+    /// Stiffness of a viscoelastic (Maxwell) branch in parallel with the spring (N/m): the
+    /// blanket's hysteresis (creep and recovery of the compressed layers). 0 (default) = none.
+    pub viscoelastic_stiffness_n_per_m: f64,
+    /// Relaxation time of the viscoelastic branch (s).
+    pub viscoelastic_tau_s: f64,
+    /// Std of the normal-force ripple of the cutting process (N): the blade tearing tape and
+    /// netting fibres loads the tool without compressing the blanket. Scaled by the tangential
+    /// speed up to 5 mm/s (none at rest). 0 (default) = none.
+    pub cutting_ripple_n: f64,
+    /// Correlation time of the cutting ripple (s).
+    pub cutting_ripple_tau_s: f64,
 }
 
 impl Default for BlanketSpec {
@@ -213,6 +232,13 @@ impl Default for BlanketSpec {
             stick_damping_n_s_per_m: 15.0,
             grid_m: 0.002,
             seam: Vec::new(),
+            thickness_variation_m: 0.0,
+            waviness_wavelength_m: 0.2,
+            stiffening_m: 0.0,
+            viscoelastic_stiffness_n_per_m: 0.0,
+            viscoelastic_tau_s: 0.5,
+            cutting_ripple_n: 0.0,
+            cutting_ripple_tau_s: 0.02,
         }
     }
 }
@@ -703,6 +729,21 @@ impl Scenario {
         nonneg(b.friction_fc_n, "blanket.friction_fc_n")?;
         pos(b.stick_stiffness_n_per_m, "blanket.stick_stiffness_n_per_m")?;
         nonneg(b.stick_damping_n_s_per_m, "blanket.stick_damping_n_s_per_m")?;
+        if !(b.thickness_variation_m >= 0.0 && b.thickness_variation_m <= 0.25 * b.thickness_m) {
+            return Err((
+                "blanket.thickness_variation_m".into(),
+                "must be in [0, thickness_m / 4]".into(),
+            ));
+        }
+        pos(b.waviness_wavelength_m, "blanket.waviness_wavelength_m")?;
+        nonneg(b.stiffening_m, "blanket.stiffening_m")?;
+        nonneg(
+            b.viscoelastic_stiffness_n_per_m,
+            "blanket.viscoelastic_stiffness_n_per_m",
+        )?;
+        pos(b.viscoelastic_tau_s, "blanket.viscoelastic_tau_s")?;
+        nonneg(b.cutting_ripple_n, "blanket.cutting_ripple_n")?;
+        pos(b.cutting_ripple_tau_s, "blanket.cutting_ripple_tau_s")?;
         chk(
             b.grid_m.is_finite() && b.grid_m >= 5e-4 && b.grid_m <= 0.05,
             "blanket.grid_m",

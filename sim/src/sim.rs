@@ -245,7 +245,8 @@ impl Sim {
         }
         let truth_model = nominal.perturbed(&offsets);
         let mut field_rng = Noise::new(sc.run.seed, 2);
-        let plate = Plate::new(&sc.plate, &sc.blanket, &mut field_rng);
+        let mut plate = Plate::new(&sc.plate, &sc.blanket, &mut field_rng);
+        plate.set_step(TICK_S / f64::from(sc.sim.substeps.max(1)));
         let a = &sc.arm;
         let mut servo = Servo {
             kp: a.kp,

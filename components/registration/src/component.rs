@@ -6,7 +6,7 @@
 //! correction starting or ending are events.
 
 use crate::estimator::{Compensation, Estimate, Estimator, Observability, Sample, Update};
-use crate::params::{Method, ParamError, Params};
+use crate::params::{EstimationMethod, Method, ParamError, Params};
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
 use kernel::{CmdStatus, Component, ComponentKind, Vec3};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
@@ -93,6 +93,9 @@ kernel::params! {
         Compensation = 0x07: bool = true, range(false, true),
         /// O(1) incremental PCA instead of the SVD of the window.
         Incremental = 0x08: bool = true, range(false, true),
+        /// The estimation method: 0 none (no compensation), 1 paper (as printed), 2 best (the
+        /// joint fit of tilt and compliance), 3 slope-corrected (the former default).
+        Method = 0x09: u32 = 2, range(0, 3),
     }
 }
 
@@ -247,6 +250,12 @@ impl RegistrationComponent {
             RegParam::Compensation(v) => q.compensation = v,
             RegParam::Incremental(v) => {
                 q.method = if v { Method::Incremental } else { Method::Svd }
+            }
+            RegParam::Method(v) => {
+                // The declared range 0..=3 covers every code; an unknown one keeps the method.
+                if let Some(m) = EstimationMethod::from_code(v) {
+                    q.estimation = m;
+                }
             }
         }
         q

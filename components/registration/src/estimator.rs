@@ -18,8 +18,8 @@ use crate::math::{
     MAX_SWEEPS, V3, atan2, axpy, dot, normalize, quat_axes, scale, sqrt, sub, svd_n3, sym_eigen3,
     to_frame,
 };
-use crate::params::{DistanceMode, MAX_WINDOW, Method, ParamError, Params};
-use crate::sums::{Pair, PairStats, Sums, pair_stats_exact};
+use crate::params::{DistanceMode, EstimationMethod, MAX_WINDOW, Method, ParamError, Params};
+use crate::sums::{Pair, PairStats, Sums, pair_stats_exact, point_stats_exact};
 
 /// One measurement: time, cutter tip position, measured normal force, cutter orientation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -384,8 +384,8 @@ impl Estimator {
         ring(&self.buf, self.head, i)
     }
 
-    fn u_of(&self, e: &Entry) -> V3 {
-        scale(e.f - self.params.f_nom_n, e.z)
+    fn g_of(&self, e: &Entry) -> f64 {
+        e.f - self.params.f_nom_n
     }
 
     fn rebuild(&mut self) {
@@ -398,8 +398,7 @@ impl Estimator {
         let mut s = Sums::new(self.get(0).p);
         for i in 0..self.len {
             let e = *self.get(i);
-            let u = self.u_of(&e);
-            s.point(e.p, u, 1.0);
+            s.point(e.p, self.g_of(&e), e.z, 1.0);
             if i > 0 {
                 s.pair(e.w, 1.0);
             }
@@ -526,8 +525,8 @@ impl Estimator {
             self.head = (self.head + 1) % MAX_WINDOW;
             self.len -= 1;
             if incremental {
-                let u = self.u_of(&old);
-                self.active.point(old.p, u, -1.0);
+                let g = self.g_of(&old);
+                self.active.point(old.p, g, old.z, -1.0);
                 if self.len > 0 {
                     let first = *self.get(0);
                     self.active.pair(first.w, -1.0);
@@ -547,19 +546,19 @@ impl Estimator {
         if !incremental {
             return;
         }
-        let u = self.u_of(&e);
-        self.active.point(e.p, u, 1.0);
+        let g = self.g_of(&e);
+        self.active.point(e.p, g, e.z, 1.0);
         // The pair of the oldest sample is never in the sums.
         if has_pair && self.len > 1 {
             self.active.pair(e.w, 1.0);
         }
         if self.len == self.params.n_min {
             if self.shadow_on {
-                self.shadow.point(e.p, u, 1.0);
+                self.shadow.point(e.p, g, e.z, 1.0);
                 self.shadow.pair(e.w, 1.0);
             } else {
                 self.shadow = Sums::new(e.p);
-                self.shadow.point(e.p, u, 1.0);
+                self.shadow.point(e.p, g, e.z, 1.0);
                 self.shadow_on = true;
             }
             if self.shadow.n == self.len {
@@ -569,7 +568,10 @@ impl Estimator {
         }
     }
 
-    fn decide(&self, ps: Option<PairStats>) -> Decision {
+    /// The compensation decision from the fit's statistics: the 4x4 covariance of
+    /// [x, y, f, z] (adjacent differences for the paper's and the slope-corrected fit, window
+    /// positions for the best), the first two partialled out when `partial`.
+    fn decide(&self, ps: Option<PairStats>, partial: bool) -> Decision {
         let p = &self.params;
         let mut d = Decision {
             compensation: Compensation::NoForceVariation,
@@ -583,7 +585,7 @@ impl Estimator {
             return d;
         };
         let mut c = ps.cov;
-        if p.slope_corrected_fit {
+        if partial {
             // Frisch-Waugh: partial the tangential steps dx, dy out of df and dz, so that the
             // plate's slope times an uneven step length is not mistaken for compliance. A
             // regressor with (almost) no own variation left is skipped.
@@ -610,7 +612,7 @@ impl Estimator {
                 d.correlation = Some(r.clamp(-1.0, 1.0));
             }
         }
-        if !p.compensation {
+        if !p.compensation || p.estimation == EstimationMethod::None {
             d.compensation = Compensation::Disabled;
             return d;
         }
@@ -635,17 +637,37 @@ impl Estimator {
 
     fn estimate(&mut self, t_s: f64, axes: &[V3; 3]) -> Update {
         let n = self.len;
+        let method = self.params.estimation;
+        let by_points = method == EstimationMethod::Best;
+        let partial = matches!(
+            method,
+            EstimationMethod::SlopeCorrected | EstimationMethod::Best
+        );
         let (decision, eig) = match self.params.method {
             Method::Incremental => {
-                let dec = self.decide(self.active.pair_stats());
+                let stats = if by_points {
+                    self.active.point_stats(axes)
+                } else {
+                    self.active.pair_stats()
+                };
+                let dec = self.decide(stats, partial);
                 let cov = self.active.covariance(dec.c);
                 let eig = eigen_warm(&cov, self.warm);
                 self.warm = eig.map(|(_, v)| v);
                 (dec, eig)
             }
             Method::Svd => {
-                let pairs = (1..n).map(|i| self.get(i).w);
-                let dec = self.decide(pair_stats_exact(pairs));
+                let stats = if by_points {
+                    let f_nom = self.params.f_nom_n;
+                    let points = (0..n).map(|i| {
+                        let e = self.get(i);
+                        (e.p, e.f - f_nom)
+                    });
+                    point_stats_exact(points, axes)
+                } else {
+                    pair_stats_exact((1..n).map(|i| self.get(i).w))
+                };
+                let dec = self.decide(stats, partial);
                 let p0 = self.get(0).p;
                 let mut mean = [0.0; 3];
                 // The window (n <= N_min <= MAX_WINDOW entries) into `work` (MAX_WINDOW rows).
@@ -719,7 +741,10 @@ impl Estimator {
             normal = scale(-1.0, normal);
         }
         // The plane fit, if the window is not collinear: the sigmas of both angles.
-        let plane = if lam[1] >= p.observe_spread_m * p.observe_spread_m && normal[2] > 0.5 {
+        let plane = if p.estimation.plane_branch()
+            && lam[1] >= p.observe_spread_m * p.observe_spread_m
+            && normal[2] > 0.5
+        {
             let wx = normalize(axpy([1.0, 0.0, 0.0], -normal[0], normal));
             let wy = normalize(axpy([0.0, 1.0, 0.0], -normal[1], normal));
             match (wx, wy) {

@@ -57,4 +57,6 @@ pub use estimator::{
     Compensation, Counters, Estimate, Estimator, NoEstimateReason, Observability, RejectCounts,
     RejectReason, Sample, SampleField, Update, correction_velocity,
 };
-pub use params::{DistanceMode, MAX_WINDOW, MIN_WINDOW, Method, ParamError, Params};
+pub use params::{
+    DistanceMode, EstimationMethod, MAX_WINDOW, MIN_WINDOW, Method, ParamError, Params,
+};

@@ -20,6 +20,71 @@ pub enum Method {
     Incremental,
 }
 
+/// Which estimation method runs: how (and whether) the stiffness is compensated and whether
+/// the plane branch (the full normal from a non-collinear window) is used. See the crate's
+/// README for the equations of each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EstimationMethod {
+    /// No compensation: the PCA of the raw window, straight-cut alpha_e only (the paper's
+    /// "without compensation").
+    None,
+    /// The paper as printed: Algorithm 1, the plain least-squares fit of the adjacent
+    /// differences dz on df (Pearson correlation test), eq. 1, the PCA; straight-cut alpha_e
+    /// only (no plane branch, no slope correction).
+    Paper,
+    /// The project's former default: the difference fit with the tangential steps (dx, dy)
+    /// partialled out (slope-corrected), eq. 1, the PCA, and the plane branch.
+    SlopeCorrected,
+    /// The project's best (default): the joint least-squares fit of tilt and compliance on the
+    /// window's positions, `z = a + b x + d y + c (f - f_mean)` in the newest cutter frame
+    /// (k = -1/c, partial correlation test), eq. 1 with that k, the PCA, and the plane branch.
+    /// O(1) per sample from running sums with the incremental solver.
+    Best,
+}
+
+impl EstimationMethod {
+    /// All methods, in the order of their parameter codes (0, 1, 2, 3).
+    pub const ALL: [EstimationMethod; 4] = [
+        EstimationMethod::None,
+        EstimationMethod::Paper,
+        EstimationMethod::Best,
+        EstimationMethod::SlopeCorrected,
+    ];
+
+    /// The method's name as the replay CLI spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            EstimationMethod::None => "none",
+            EstimationMethod::Paper => "paper",
+            EstimationMethod::SlopeCorrected => "slope-corrected",
+            EstimationMethod::Best => "best",
+        }
+    }
+
+    /// The component parameter's code: 0 none, 1 paper, 2 best, 3 slope-corrected.
+    pub fn code(self) -> u32 {
+        match self {
+            EstimationMethod::None => 0,
+            EstimationMethod::Paper => 1,
+            EstimationMethod::Best => 2,
+            EstimationMethod::SlopeCorrected => 3,
+        }
+    }
+
+    /// The method of a parameter code, `None` for an unknown code.
+    pub fn from_code(c: u32) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.code() == c)
+    }
+
+    /// Whether the method may use the plane branch (the full normal of a non-collinear window).
+    pub fn plane_branch(self) -> bool {
+        matches!(
+            self,
+            EstimationMethod::SlopeCorrected | EstimationMethod::Best
+        )
+    }
+}
+
 /// How Algorithm 1 measures the distance between a sample and the last accepted one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DistanceMode {
@@ -51,9 +116,8 @@ pub struct Params {
     pub vel_max_deg_s: f64,
     /// Whether stiffness compensation may be applied (it still needs the correlation test).
     pub compensation: bool,
-    /// Fit k with the tangential steps (dx, dy) as extra regressors, which removes the plate's
-    /// slope from dz (beyond the paper); `false` is the paper's plain fit of dz on df.
-    pub slope_corrected_fit: bool,
+    /// The estimation method (compensation fit and plane branch).
+    pub estimation: EstimationMethod,
     /// Threshold on |r|, the correlation of (dz, df) over the window. Range [0, 1].
     pub corr_threshold: f64,
     /// Smallest plausible stiffness (N/m); a fitted k below it is ignored. Range (0, k_max).
@@ -104,7 +168,7 @@ impl Default for Params {
             alpha_lower_deg: 0.5,
             vel_max_deg_s: 0.05,
             compensation: true,
-            slope_corrected_fit: true,
+            estimation: EstimationMethod::Best,
             corr_threshold: 0.5,
             k_min_n_per_m: 500.0,
             k_max_n_per_m: 1.0e6,

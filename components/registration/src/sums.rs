@@ -38,6 +38,12 @@ pub(crate) struct Sums {
     sdu: M3,
     /// Sum of u u^T.
     suu: M3,
+    /// Sum of g = f - f_nom.
+    sg: f64,
+    /// Sum of g^2.
+    sgg: f64,
+    /// Sum of d g.
+    sdg: V3,
     /// Number of pairs.
     m: usize,
     /// Whether the pair reference has been set.
@@ -63,6 +69,9 @@ impl Sums {
             sdd: Z3,
             sdu: Z3,
             suu: Z3,
+            sg: 0.0,
+            sgg: 0.0,
+            sdg: [0.0; 3],
             m: 0,
             rp_set: false,
             rp: [0.0; 4],
@@ -71,9 +80,16 @@ impl Sums {
         }
     }
 
-    /// Adds (`sgn = 1`) or removes (`sgn = -1`) a point p with its compensation vector u.
-    pub fn point(&mut self, p: V3, u: V3, sgn: f64) {
+    /// Adds (`sgn = 1`) or removes (`sgn = -1`) a point p with its force offset g = f - f_nom
+    /// and its cutter axis z (the compensation vector is u = g z).
+    pub fn point(&mut self, p: V3, g: f64, z: V3, sgn: f64) {
+        let u = [g * z[0], g * z[1], g * z[2]];
         let d = sub(p, self.r);
+        self.sg += sgn * g;
+        self.sgg += sgn * g * g;
+        for (s, di) in self.sdg.iter_mut().zip(d) {
+            *s += sgn * di * g;
+        }
         let rows = self.sdd.iter_mut().zip(&mut self.sdu).zip(&mut self.suu);
         for ((((sd, su), ((sdd, sdu), suu)), di), ui) in
             self.sd.iter_mut().zip(&mut self.su).zip(rows).zip(d).zip(u)
@@ -144,6 +160,35 @@ impl Sums {
         Some(PairStats { m: self.m, cov })
     }
 
+    /// The population covariance of the window's points as [x, y, g, z] (x, y, z the
+    /// positions along the unit axes `axes`, g = f - f_nom), or `None` with fewer than three
+    /// points.
+    pub fn point_stats(&self, axes: &[V3; 3]) -> Option<PairStats> {
+        if self.n < 3 {
+            return None;
+        }
+        let n = self.n as f64;
+        let md = [self.sd[0] / n, self.sd[1] / n, self.sd[2] / n];
+        let mg = self.sg / n;
+        let cdd = |a: V3, b: V3| -> f64 {
+            let mut s = 0.0;
+            for ((row, ai), mi) in self.sdd.iter().zip(a).zip(md) {
+                for ((sij, bj), mj) in row.iter().zip(b).zip(md) {
+                    s += ai * bj * (sij / n - mi * mj);
+                }
+            }
+            s
+        };
+        let cdg = |a: V3| -> f64 {
+            a.iter()
+                .zip(self.sdg.iter().zip(md))
+                .map(|(ai, (s, mi))| ai * (s / n - mi * mg))
+                .sum()
+        };
+        let vg = self.sgg / n - mg * mg;
+        Some(point_cov(axes, cdd, cdg, vg, self.n))
+    }
+
     /// The population covariance of the compensated points p + c u.
     // i, j in 0..3 index 3-vectors and 3x3 arrays (the transposed `sdu[j][i]` is why this
     // stays an index loop): never out of bounds.
@@ -164,6 +209,85 @@ impl Sums {
         }
         out
     }
+}
+
+/// The 4x4 covariance of [x, y, g, z] from the position covariance along pairs of axes, the
+/// position-force covariance along an axis and the force variance.
+fn point_cov(
+    axes: &[V3; 3],
+    cdd: impl Fn(V3, V3) -> f64,
+    cdg: impl Fn(V3) -> f64,
+    vg: f64,
+    n: usize,
+) -> PairStats {
+    let [ax, ay, az] = *axes;
+    let (xx, xy, xz, yy, yz, zz) = (
+        cdd(ax, ax),
+        cdd(ax, ay),
+        cdd(ax, az),
+        cdd(ay, ay),
+        cdd(ay, az),
+        cdd(az, az),
+    );
+    let (xg, yg, zg) = (cdg(ax), cdg(ay), cdg(az));
+    PairStats {
+        m: n,
+        cov: [
+            [xx, xy, xg, xz],
+            [xy, yy, yg, yz],
+            [xg, yg, vg, zg],
+            [xz, yz, zg, zz],
+        ],
+    }
+}
+
+/// Two-pass population statistics of points (p, g) as [x, y, g, z] along `axes` (the exact
+/// reference of [`Sums::point_stats`]).
+pub(crate) fn point_stats_exact(
+    points: impl Iterator<Item = (V3, f64)> + Clone,
+    axes: &[V3; 3],
+) -> Option<PairStats> {
+    let mut n = 0usize;
+    let mut mp = [0.0; 3];
+    let mut mg = 0.0;
+    for (p, g) in points.clone() {
+        n += 1;
+        for (m, x) in mp.iter_mut().zip(p) {
+            *m += x;
+        }
+        mg += g;
+    }
+    if n < 3 {
+        return None;
+    }
+    let nf = n as f64;
+    let mp = [mp[0] / nf, mp[1] / nf, mp[2] / nf];
+    let mg = mg / nf;
+    let mut cpp = Z3;
+    let mut cpg = [0.0; 3];
+    let mut vg = 0.0;
+    for (p, g) in points {
+        let d = sub(p, mp);
+        let e = g - mg;
+        for ((row, di), cg) in cpp.iter_mut().zip(d).zip(cpg.iter_mut()) {
+            for (c, dj) in row.iter_mut().zip(d) {
+                *c += di * dj / nf;
+            }
+            *cg += di * e / nf;
+        }
+        vg += e * e / nf;
+    }
+    let cdd = |a: V3, b: V3| -> f64 {
+        let mut s = 0.0;
+        for (row, ai) in cpp.iter().zip(a) {
+            for (c, bj) in row.iter().zip(b) {
+                s += ai * bj * c;
+            }
+        }
+        s
+    };
+    let cdg = |a: V3| -> f64 { a.iter().zip(cpg).map(|(ai, c)| ai * c).sum() };
+    Some(point_cov(axes, cdd, cdg, vg, n))
 }
 
 /// Two-pass population statistics of the pairs (the exact reference).

@@ -8,7 +8,9 @@
 mod common;
 
 use common::Gen;
-use registration::{Compensation, Estimator, Method, Observability, Params, Update};
+use registration::{
+    Compensation, EstimationMethod, Estimator, Method, Observability, Params, Update,
+};
 
 fn both() -> [Method; 2] {
     [Method::Svd, Method::Incremental]
@@ -318,7 +320,11 @@ fn paper_fit_recovers_k_at_even_speed_and_slope_fit_at_uneven_speed() {
         run(
             g,
             Params {
-                slope_corrected_fit,
+                estimation: if slope_corrected_fit {
+                    EstimationMethod::SlopeCorrected
+                } else {
+                    EstimationMethod::Paper
+                },
                 ..Params::default()
             },
             4000,

@@ -6,7 +6,19 @@ use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
 use registration::replay::{estimate_json, estimate_json_extended, parse_csv, run, summary_json};
-use registration::{DistanceMode, Method, Params};
+use registration::{DistanceMode, EstimationMethod, Method, Params};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum MethodArg {
+    /// No stiffness compensation.
+    None,
+    /// The paper as printed (Algorithm 1, eq. 1, plain regression, no plane branch).
+    Paper,
+    /// The project's best: joint fit of tilt and compliance on positions (the default).
+    Best,
+    /// The former default: slope-corrected difference fit and the plane branch.
+    SlopeCorrected,
+}
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum Mode {
@@ -42,12 +54,14 @@ struct Args {
     /// vel_max (deg/s).
     #[arg(long)]
     vel_max: Option<f64>,
-    /// Turn stiffness compensation off.
+    /// The estimation method (default best).
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
+    /// Turn stiffness compensation off (with any method; `--method none` also turns it off).
     #[arg(long)]
     no_compensation: bool,
-    /// Fit k by the paper's plain regression of dz on df (default: slope-corrected, with the
-    /// tangential steps as extra regressors).
-    #[arg(long)]
+    /// The paper's plain regression of dz on df: an alias of `--method paper`.
+    #[arg(long, conflicts_with = "method")]
     paper_stiffness_fit: bool,
     /// Correlation threshold on |r| of (dz, df).
     #[arg(long)]
@@ -129,7 +143,14 @@ fn params(a: &Args) -> Params {
         };
     }
     p.compensation = !a.no_compensation;
-    p.slope_corrected_fit = !a.paper_stiffness_fit;
+    p.estimation = match a.method {
+        Some(MethodArg::None) => EstimationMethod::None,
+        Some(MethodArg::Paper) => EstimationMethod::Paper,
+        Some(MethodArg::Best) => EstimationMethod::Best,
+        Some(MethodArg::SlopeCorrected) => EstimationMethod::SlopeCorrected,
+        None if a.paper_stiffness_fit => EstimationMethod::Paper,
+        None => EstimationMethod::Best,
+    };
     if a.incremental {
         p.method = Method::Incremental;
     }
