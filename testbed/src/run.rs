@@ -54,6 +54,9 @@ pub struct Options {
     pub segment_s: f64,
     /// The ground link over LCM; `None`: the closed loop's in-process link.
     pub link: Option<LinkOptions>,
+    /// Sequence lines run before the generated start-up (e.g. `R0 ctrl.FORCE_LIMIT_PRM_SET
+    /// 45`), one a line; empty by default.
+    pub prelude: String,
 }
 
 /// The ground link of a run over LCM (`flight --link URL [--key FILE]`).
@@ -111,6 +114,7 @@ impl Options {
             link_lead_s: 0.2,
             segment_s: 0.02,
             link: None,
+            prelude: String::new(),
         }
     }
 }
@@ -354,9 +358,13 @@ pub fn startup_sequence(sc: &Scenario, o: &Options) -> String {
                 .map(|c| c.vel_max_deg_s)
         })
         .unwrap_or(0.05);
+    let mut prelude = o.prelude.trim_end().to_string();
+    if !prelude.is_empty() {
+        prelude.push('\n');
+    }
     format!(
         "# start-up: generated from the scenario\n\
-         R0 reg.VEL_MAX_DEG_S_PRM_SET {vel}\n\
+         {prelude}R0 reg.VEL_MAX_DEG_S_PRM_SET {vel}\n\
          R0 reg.COMPENSATION_PRM_SET {}\n\
          R0 arm.ENABLE\n\
          R0.05 ft.TARE\n\

@@ -123,6 +123,7 @@ pub struct RegistrationComponent {
     arm: ArmState,
     wrench: Wrench,
     last: Option<Estimate>,
+    last_sample: Option<Sample>,
     started: bool,
     compensating: bool,
     correcting: bool,
@@ -147,6 +148,7 @@ impl RegistrationComponent {
             arm: ArmState::default(),
             wrench: Wrench::default(),
             last: None,
+            last_sample: None,
             started: false,
             compensating: false,
             correcting: false,
@@ -158,6 +160,11 @@ impl RegistrationComponent {
     /// The latest estimate.
     pub fn last_estimate(&self) -> Option<&Estimate> {
         self.last.as_ref()
+    }
+
+    /// The last sample pushed into the estimator (what a replay of this run would read).
+    pub fn last_sample(&self) -> Option<&Sample> {
+        self.last_sample.as_ref()
     }
 
     /// The estimator (its counters and parameters).
@@ -285,6 +292,7 @@ impl Component for RegistrationComponent {
                 fz_n: self.wrench.f.z,
                 q_cutter_to_base: quaternion(&self.arm.tip_r),
             };
+            self.last_sample = Some(sample);
             match self.est.push(sample) {
                 Update::Estimate(e) => {
                     self.report(ctx, &e);
