@@ -527,7 +527,7 @@ fn markdown(r: &Value, cfg: &Config) -> String {
         s["cut_fraction_min"].as_f64().unwrap_or(f64::NAN),
     );
     let none = s["uncompensated_std_deg"].as_f64().unwrap_or(f64::NAN);
-    if !(none >= paper::UNCOMPENSATED_STD - 0.2 && none <= paper::UNCOMPENSATED_STD + 0.2) {
+    if !(paper::UNCOMPENSATED_STD - 0.2..=paper::UNCOMPENSATED_STD + 0.2).contains(&none) {
         let _ = writeln!(
             o,
             "**Calibration not met for the uncompensated std** ({none:.2} deg against {} ± 0.2). Within what the WAM pushes without torque saturation at this reach (a peak of about 40 N; a 50 N peak saturated J2 in the search) and with the other two statistics held, the searched configurations gave 0.75 to 1.37 deg: the force-correlated deflection of a 300-sample window is not large enough. The search and its results are in `repro/paper_sinusoid.toml`.\n",

@@ -29,6 +29,9 @@ pub struct Point {
     pub k_n_per_m: f64,
 }
 
+/// One sample the component saw: position (base), force, cutter z axis, cutter x axis.
+pub type RawSample = ([f64; 3], f64, [f64; 3], [f64; 3]);
+
 /// The trace of a run.
 #[derive(Debug, Clone, Default)]
 pub struct Trace {
@@ -38,8 +41,8 @@ pub struct Trace {
     pub flight: Vec<Point>,
     /// The true alpha every 10 ms: (t, alpha deg).
     pub true_alpha: Vec<(f64, f64)>,
-    /// The samples the component saw: (t, position base, force, cutter z axis, cutter x axis).
-    pub samples: Vec<([f64; 3], f64, [f64; 3], [f64; 3])>,
+    /// The samples the component saw.
+    pub samples: Vec<RawSample>,
     /// Steps with any joint torque saturated.
     pub saturated_steps: u64,
     /// Steps through the blanket onto the plate.
