@@ -218,6 +218,21 @@ pub fn aggregate(by: &[Vec<Value>; 5], meta: Value) -> Value {
     })
 }
 
+/// The least-squares line y = a + b x through the points (a = b = 0 with fewer than two).
+fn line_fit(p: impl Iterator<Item = (f64, f64)> + Clone) -> (f64, f64) {
+    let n = p.clone().count() as f64;
+    if n < 2.0 {
+        return (0.0, 0.0);
+    }
+    let (sx, sy) = p.clone().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let (mx, my) = (sx / n, sy / n);
+    let (sxy, sxx) = p.fold((0.0, 0.0), |(a, b), (x, y)| {
+        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
+    });
+    let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    (my - b * mx, b)
+}
+
 fn f(v: &Value, d: usize) -> String {
     match v.as_f64() {
         Some(x) if x.is_finite() => format!("{x:.d$}"),
@@ -280,15 +295,17 @@ pub fn write(dir: &Path, cfg: &Config, by: &[Vec<Value>; 5], meta: Value) -> Res
             .unwrap_or(f64::NAN);
         let traj = pts(&tr["trajectory"], 1);
         let forces = pts(&tr["trajectory"], 2);
-        let comp: Vec<(f64, f64)> = traj
+        // The cut only (past the first millimetre), in mm, both detrended by the straight line
+        // fitted to the compensated trajectory (the tilt would hide millimetres of deflection).
+        let cut: Vec<(f64, f64, f64)> = traj
             .iter()
             .zip(&forces)
-            .map(|(&(u, h), &(_, f))| (u * 1000.0, (h + f / kmean) * 1000.0))
+            .filter(|((u, _), _)| *u > 1e-3)
+            .map(|(&(u, h), &(_, f))| (u * 1000.0, h * 1000.0, (h + f / kmean) * 1000.0))
             .collect();
-        let raw: Vec<(f64, f64)> = traj
-            .iter()
-            .map(|&(u, h)| (u * 1000.0, h * 1000.0))
-            .collect();
+        let (a, b) = line_fit(cut.iter().map(|&(u, _, c)| (u, c)));
+        let raw: Vec<(f64, f64)> = cut.iter().map(|&(u, h, _)| (u, h - a - b * u)).collect();
+        let comp: Vec<(f64, f64)> = cut.iter().map(|&(u, _, c)| (u, c - a - b * u)).collect();
         let none = pts(&tr["none"], 1);
         w(
             "fig8.svg",
@@ -298,7 +315,7 @@ pub fn write(dir: &Path, cfg: &Config, by: &[Vec<Value>; 5], meta: Value) -> Res
                         "Fig. 8 (top): cutter trajectory before and after stiffness compensation"
                             .into(),
                     x_label: "along x_c (mm)".into(),
-                    y_label: "along z_c (mm)".into(),
+                    y_label: "along z_c, minus the fitted line (mm)".into(),
                     series: vec![
                         Series::line("before (measured)", "#c03030", raw),
                         Series::line(
@@ -686,4 +703,21 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     );
     let _ = TABLE2_DEG;
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_fit_recovers_a_line_and_means_over_seeds() {
+        let (a, b) = line_fit((0..10).map(|i| (f64::from(i), 2.0 - 0.5 * f64::from(i))));
+        assert!((a - 2.0).abs() < 1e-12 && (b + 0.5).abs() < 1e-12);
+        assert_eq!(line_fit(std::iter::once((1.0, 1.0))), (0.0, 0.0));
+        let v = vec![json!({"x": 1.0}), json!({"x": 3.0}), json!({"x": null})];
+        let mut m = serde_json::Map::new();
+        over(&v, "x", &mut m);
+        assert_eq!(m["x"], json!(2.0));
+        assert!((m["x_seed_std"].as_f64().unwrap_or(0.0) - 2f64.sqrt()).abs() < 1e-12);
+    }
 }
