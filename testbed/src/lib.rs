@@ -8,6 +8,7 @@
 //! - the `flight` binary (`flight --sim S ...`, `flight dictionary`,
 //!   `flight testbed-dictionary`).
 
+pub mod gds;
 pub mod hardware;
 pub mod run;
 

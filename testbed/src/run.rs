@@ -54,6 +54,8 @@ pub struct Options {
     pub segment_s: f64,
     /// The ground link over LCM; `None`: the closed loop's in-process link.
     pub link: Option<LinkOptions>,
+    /// The F Prime GDS to connect to (`HOST:PORT`, `flight --gds`), beside the other link.
+    pub gds: Option<String>,
 }
 
 /// The ground link of a run over LCM (`flight --link URL [--key FILE]`).
@@ -111,6 +113,7 @@ impl Options {
             link_lead_s: 0.2,
             segment_s: 0.02,
             link: None,
+            gds: None,
         }
     }
 }
@@ -289,6 +292,7 @@ struct Stats {
 pub struct FlightRun {
     /// The deployment.
     pub topo: Box<SimFlight>,
+    gds: Option<crate::gds::GdsLink>,
     clock: SimClock,
     feeder: Feeder,
     stats: Stats,
@@ -411,6 +415,13 @@ impl FlightRun {
             ..FlightConfig::new(hw, model, scaling, tool)
         };
         let mut topo = Box::new(SimFlight::build(config)?);
+        let gds = match &options.gds {
+            Some(addr) => {
+                topo.fp_framer.comp.attach();
+                Some(crate::gds::GdsLink::start(addr)?)
+            }
+            None => None,
+        };
         topo.start();
         let run_op = topo.seq.base
             + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
@@ -451,6 +462,7 @@ impl FlightRun {
         Ok(Self {
             link_utc_offset_us,
             transport,
+            gds,
             feeder,
             topo,
             clock: SimClock::new(),
@@ -491,7 +503,21 @@ impl FlightRun {
                     uplink_frame(topo, b)
                 });
         }
+        if let Some(g) = &mut self.gds {
+            for _ in 0..MAX_RX_PER_TICK {
+                let Some((chunk, n)) = g.recv() else { break };
+                let topo = &mut self.topo;
+                let (c, mut ctx) = topo.fp_deframer.split(&mut topo.bus);
+                c.on_bytes(&mut ctx, 0, chunk.get(..n).unwrap_or_default());
+                topo.propagate();
+            }
+        }
         self.topo.tick(now);
+        while let Some(f) = self.topo.fp_framer.comp.pop_frame() {
+            if let Some(g) = &mut self.gds {
+                g.send(f);
+            }
+        }
         while let Some(f) = self.topo.downlink.comp.pop() {
             if let Some(t) = &mut self.transport {
                 t.end.send(&f);
@@ -570,7 +596,7 @@ impl FlightRun {
     /// Runs to the end: in simulated time, or holding 1 kHz against the wall clock.
     pub fn run(&mut self) -> Option<kernel::svc::driver::DriverStats> {
         self.wall = std::time::Instant::now();
-        if self.options.realtime || self.options.link.is_some() {
+        if self.options.realtime || self.options.link.is_some() || self.options.gds.is_some() {
             self.topo.timer = kernel::svc::driver::monotonic_ns;
             let remaining = self.end_us.saturating_sub(self.clock.now().as_micros()) / 1000;
             let cfg = kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1));
@@ -755,6 +781,9 @@ pub fn run(options: Options) -> Result<serde_json::Value, String> {
     let rt = r.run();
     r.flush()?;
     let mut s = r.summary();
+    if let Some(g) = &r.gds {
+        s["gds"] = g.summary();
+    }
     if let Some(st) = rt {
         s["realtime"] = json!({
             "achieved_hz": st.achieved_hz(),

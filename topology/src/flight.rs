@@ -22,6 +22,13 @@
 //! the framer's packets go to the secure downlink (`downlink`: responses and events before
 //! telemetry, within a byte budget, sealed) whose transmit queue the transport drains. The
 //! transport itself (LCM) is the runner's, outside the deployment.
+//!
+//! The F Prime link (`kernel::svc::fprime`), for the F Prime GDS: the event log and the
+//! telemetry service feed the F Prime framer (`fp_framer`), which frames them for the GDS
+//! once a transport attaches and passes them on to the native framer; bytes from the GDS go
+//! to the F Prime deframer (`fp_deframer`), whose commands enter the dispatcher on its port
+//! 2 (responses counted by `fp_framer`: the GDS reads the dispatcher's `OpCodeCompleted` /
+//! `OpCodeError` events). Both links run together; the runner attaches the transports.
 
 use arm_driver::ArmDriver;
 use arm_io::ArmIo;
@@ -29,6 +36,7 @@ use controller::HybridController;
 use ft_sensor::FtSensor;
 use kernel::svc::dispatcher::Dispatcher;
 use kernel::svc::event_log::EventLog;
+use kernel::svc::fprime::{FprimeDeframer, FprimeFramer};
 use kernel::svc::health::Health;
 use kernel::svc::link::{Deframer, Framer};
 use kernel::svc::param_db::ParamDb;
@@ -76,10 +84,11 @@ kernel::topology! {
             cmd_disp: Dispatcher = 0x0100_0000 {
                 Status[0] -> framer.on_response[0],
                 Status[1] -> seq.on_status[0],
+                Status[2] -> fp_framer.on_response[0],
             },
             seq: Sequencer = 0x0101_0000 { Command[0] => cmd_disp.cmd_in[1] },
-            evlog: EventLog = 0x0102_0000 { Event[0] -> framer.on_event[0] },
-            tlm_chan: TlmChan = 0x0103_0000 { Packet[0] -> framer.on_tlm[0] },
+            evlog: EventLog = 0x0102_0000 { Event[0] -> fp_framer.on_event[0] },
+            tlm_chan: TlmChan = 0x0103_0000 { Packet[0] -> fp_framer.on_tlm[0] },
             prm_db: ParamDb = 0x0104_0000 {},
             rg: RateGroups = 0x0105_0000 {},
             health: Health = 0x0106_0000 { Ping[0] => teleop.ping_in[0] },
@@ -93,6 +102,11 @@ kernel::topology! {
                 Data[0] => teleop.seg_in[0],
             },
             downlink: SecureDownlink = 0x0109_0000 {},
+            fp_framer: FprimeFramer = 0x010B_0000 {
+                Event[0] -> framer.on_event[0],
+                Tlm[0] -> framer.on_tlm[0],
+            },
+            fp_deframer: FprimeDeframer = 0x010C_0000 { Command[0] -> cmd_disp.on_command[2] },
         }
         services {
             dispatcher: cmd_disp,
@@ -103,8 +117,8 @@ kernel::topology! {
         }
         rate_groups(base_period_us = 1000) {
             1: [teleop, hw, arm, ft, ctrl, arm.actuate],
-            10: [reg, uplink, deframer, cmd_disp, seq],
-            100: [tlm_chan, health, evlog, framer, prm_db, downlink],
+            10: [reg, uplink, deframer, fp_deframer, cmd_disp, seq],
+            100: [tlm_chan, health, evlog, fp_framer, framer, prm_db, downlink],
         }
     }
 }
@@ -274,12 +288,19 @@ impl<H: ArmHardware> Flight<H> {
                 utc_offset_us: l.utc_offset_us,
                 groups: flight_tlm_groups(),
             }),
+            fp_framer: FprimeFramer::new(),
+            fp_deframer: FprimeDeframer::new(Self::INSTANCES),
         }))
     }
 
     /// The deployment's dictionary, as JSON.
     pub fn dictionary() -> serde_json::Value {
         kernel::dictionary::deployment_json(&Self::DEPLOYMENT)
+    }
+
+    /// The deployment's dictionary as an F Prime JSON dictionary (for the F Prime GDS).
+    pub fn fprime_dictionary() -> serde_json::Value {
+        kernel::fprime_dict::to_json(&Self::DEPLOYMENT, env!("CARGO_PKG_VERSION"))
     }
 
     /// The deployment drawn as a Graphviz graph (`flight topology --dot`).

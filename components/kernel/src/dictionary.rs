@@ -10,8 +10,17 @@ use crate::topology::{DeploymentDef, InstanceDef};
 use crate::value::Value;
 use serde_json::{Value as Json, json};
 
-/// `SetGain` -> `SET_GAIN`, `AlphaEDeg` -> `ALPHA_E_DEG`, `MaxTimeUs0` -> `MAX_TIME_US0`.
+/// F Prime's own names that the dictionaries keep verbatim: the command dispatcher's events
+/// that the F Prime GDS's test API waits for by name (`<commander>.OpCodeDispatched`, ...).
+pub const FPRIME_NAMES: [&str; 3] = ["OpCodeDispatched", "OpCodeCompleted", "OpCodeError"];
+
+/// A declared name in the dictionary's form: `SetGain` -> `SET_GAIN`, `AlphaEDeg` ->
+/// `ALPHA_E_DEG`, `MaxTimeUs0` -> `MAX_TIME_US0`; F Prime's own names ([`FPRIME_NAMES`])
+/// unchanged.
 pub fn screaming(name: &str) -> String {
+    if FPRIME_NAMES.contains(&name) {
+        return name.to_string();
+    }
     let chars: Vec<char> = name.chars().collect();
     let mut out = String::with_capacity(name.len() + 4);
     for (i, &ch) in chars.iter().enumerate() {
@@ -339,6 +348,7 @@ mod tests {
         assert_eq!(screaming("AlphaEDeg"), "ALPHA_E_DEG");
         assert_eq!(screaming("FNom"), "F_NOM");
         assert_eq!(screaming("IkError"), "IK_ERROR");
+        assert_eq!(screaming("OpCodeDispatched"), "OpCodeDispatched");
     }
 
     #[test]

@@ -10,7 +10,7 @@
 //! and allocation-free); [`svc`], the services built on it (dispatcher, event log,
 //! telemetry, parameters, rate groups, health, sequencer, framing); and, with the `std`
 //! feature, the tools around them: active components on threads, the wall-clock driver,
-//! the dictionary's JSON, the README generator and the [`harness`] for component unit
+//! the dictionary's JSON (native and F Prime's), the README generator and the [`harness`] for component unit
 //! tests. The core's modules are also re-exported at the crate's root
 //! (`kernel::component`, `kernel::packet`, ...).
 #![cfg_attr(not(feature = "std"), no_std)]
@@ -36,6 +36,9 @@ pub mod dictionary;
 #[cfg(feature = "std")]
 #[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod docs;
+#[cfg(feature = "std")]
+#[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
+pub mod fprime_dict;
 #[cfg(feature = "std")]
 #[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod harness;

@@ -147,7 +147,7 @@ fn unknown_opcodes_are_answered_invalid_opcode_with_an_event() {
         "only the opcode nobody owns is the dispatcher's to report"
     );
     assert_eq!(&ev[0].args[..], &[Value::U32(0x0009_9000)]);
-    assert_eq!(d.ground_events_named("cmd_disp.FAILED").len(), 2);
+    assert_eq!(d.ground_events_named("cmd_disp.OpCodeError").len(), 2);
 }
 
 #[test]

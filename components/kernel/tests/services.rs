@@ -78,14 +78,12 @@ fn dispatcher_routes_commands_and_returns_each_response_on_its_input_port() {
     assert_eq!(
         h.emitted(),
         [
-            DispatcherEvent::Dispatched {
+            DispatcherEvent::OpCodeDispatched {
                 opcode: 0x1000,
-                seq: 1,
                 port: 0
             },
-            DispatcherEvent::Dispatched {
+            DispatcherEvent::OpCodeDispatched {
                 opcode: 0x2000,
-                seq: 2,
                 port: 1
             }
         ]
@@ -105,15 +103,14 @@ fn dispatcher_routes_commands_and_returns_each_response_on_its_input_port() {
     assert!(matches!(
         h.emitted()[..],
         [
-            DispatcherEvent::Completed { .. },
-            DispatcherEvent::Failed { .. }
+            DispatcherEvent::OpCodeCompleted { opcode: 0x2000 },
+            DispatcherEvent::OpCodeError { .. }
         ]
     ));
     assert_eq!(
-        kernel::assert_event!(h, DispatcherEvent::Failed { .. }),
-        DispatcherEvent::Failed {
+        kernel::assert_event!(h, DispatcherEvent::OpCodeError { .. }),
+        DispatcherEvent::OpCodeError {
             opcode: 0x1000,
-            seq: 1,
             status: 4
         }
     );

@@ -4,7 +4,10 @@
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
 //!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
 //!        [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]]
-//! flight dictionary             # the flight deployment's dictionary (no simulator entry)
+//!        [--gds HOST:PORT]
+//! flight dictionary [--format native|fprime]  # the flight deployment's dictionary (no
+//!                               # simulator entry); fprime: as an F Prime JSON dictionary
+//!                               # for the F Prime GDS
 //! flight testbed-dictionary     # the test bed's: truth channels and fault kinds
 //! flight topology --dot         # the flight deployment drawn for Graphviz
 //! ```
@@ -12,6 +15,10 @@
 //! With `--link URL` the flight software talks to the ground over LCM (uplink frames on
 //! `FSW_UPLINK`, downlink frames on `FSW_DOWNLINK`, authenticated with the key file,
 //! default `link.key`), in real time; without it, the closed loop's in-process link.
+//! With `--gds HOST:PORT` it also connects to an F Prime GDS (`fprime-gds -n
+//! --dictionary D.json --framing-selection fprime --ip-address HOST --ip-port PORT`, with
+//! `D.json` from `flight dictionary --format fprime`) as its TCP client, speaking F Prime
+//! framing and packets, and reconnects if the GDS goes away.
 //! The last line printed is a JSON summary of the run.
 
 use testbed::SimFlight;
@@ -20,7 +27,7 @@ use testbed::run::{LinkOptions, Options, run};
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human] [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]]\n       flight dictionary\n       flight testbed-dictionary\n       flight topology --dot"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human] [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]] [--gds HOST:PORT]\n       flight dictionary [--format native|fprime]\n       flight testbed-dictionary\n       flight topology --dot"
     );
     std::process::exit(2)
 }
@@ -38,10 +45,15 @@ fn value<T: std::str::FromStr>(args: &[String], i: usize, name: &str) -> T {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.first().map(String::as_str) == Some("dictionary") {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&SimFlight::dictionary()).unwrap_or_default()
-        );
+        let d = match (
+            args.get(1).map(String::as_str),
+            args.get(2).map(String::as_str),
+        ) {
+            (None, _) | (Some("--format"), Some("native")) => SimFlight::dictionary(),
+            (Some("--format"), Some("fprime")) => SimFlight::fprime_dictionary(),
+            _ => usage(),
+        };
+        println!("{}", serde_json::to_string_pretty(&d).unwrap_or_default());
         return;
     }
     if args.first().map(String::as_str) == Some("testbed-dictionary") {
@@ -104,6 +116,10 @@ fn main() {
             }
             "--downlink" => {
                 down = Some(value::<String>(&args, i, "--downlink"));
+                i += 1;
+            }
+            "--gds" => {
+                opts.gds = Some(value::<String>(&args, i, "--gds"));
                 i += 1;
             }
             "--embedded-operator" => embedded = true,

@@ -1,6 +1,14 @@
 //! The command dispatcher: takes commands from the ground and the sequencer, has the
 //! topology run each on the instance that owns its opcode, tracks it until its response,
 //! and returns the response on the port the command came in on.
+//!
+//! Around each command it emits F Prime's `CmdDispatcher` events, under F Prime's names and
+//! with its arguments (`OpCodeDispatched(opcode, port)`, `OpCodeCompleted(opcode)`,
+//! `OpCodeError(opcode, status)`): what the F Prime GDS shows and what its test API's
+//! `send_and_assert_command` waits for (`<commander>.OpCodeDispatched [opcode, *]`, then
+//! `<commander>.OpCodeCompleted [opcode]`; the commander here is the dispatcher's instance
+//! name). The dictionaries keep these three names verbatim (see
+//! [`screaming`](crate::dictionary::screaming)).
 
 use crate::bus::CmdResponse;
 use crate::component::{AsyncPort, CmdReply, CmdToken, Component, ComponentKind, Ctx, PortNum};
@@ -24,12 +32,13 @@ crate::commands! {
 crate::events! {
     /// Events of the dispatcher.
     pub enum DispatcherEvent {
-        /// A command was dispatched.
-        Dispatched = 0x00 { opcode: u32, seq: u32, port: u32 } Command "opcode {} (seq {}) dispatched from port {}",
-        /// A command completed.
-        Completed = 0x01 { opcode: u32, seq: u32 } Command "opcode {} (seq {}) completed",
-        /// A command failed.
-        Failed = 0x02 { opcode: u32, seq: u32, status: u8 } WarningLo "opcode {} (seq {}) failed with status {}",
+        /// A command was dispatched (F Prime's `OpCodeDispatched`: opcode, input port).
+        OpCodeDispatched = 0x00 { opcode: u32, port: i32 } Command "opcode {} dispatched from port {}",
+        /// A command completed (F Prime's `OpCodeCompleted`).
+        OpCodeCompleted = 0x01 { opcode: u32 } Command "opcode {} completed",
+        /// A command failed (F Prime's `OpCodeError`): its response status (1 invalid
+        /// opcode, 2 validation error, 3 format error, 4 execution error, 5 busy).
+        OpCodeError = 0x02 { opcode: u32, status: u8 } WarningLo "opcode {} failed with status {}",
         /// No instance owns an opcode.
         InvalidOpcode = 0x03 { opcode: u32 } WarningLo "invalid opcode {}",
         /// The command queue was full and a command was refused.
@@ -157,10 +166,9 @@ impl DispatchService for Dispatcher {
             ctx.event(DispatcherEvent::Forgotten { opcode, seq });
         }
         let _ = self.pending.push((cmd.opcode, cmd.seq, port));
-        let port32 = u32::try_from(port).unwrap_or(u32::MAX);
-        ctx.event(DispatcherEvent::Dispatched {
+        let port32 = i32::try_from(port).unwrap_or(i32::MAX);
+        ctx.event(DispatcherEvent::OpCodeDispatched {
             opcode: cmd.opcode,
-            seq: cmd.seq,
             port: port32,
         });
         if !found {
@@ -185,15 +193,11 @@ impl DispatchService for Dispatcher {
         };
         let (_, _, port) = self.pending.remove(i);
         if r.status == CmdStatus::Ok {
-            ctx.event(DispatcherEvent::Completed {
-                opcode: r.opcode,
-                seq: r.seq,
-            });
+            ctx.event(DispatcherEvent::OpCodeCompleted { opcode: r.opcode });
         } else {
             self.errors = self.errors.saturating_add(1);
-            ctx.event(DispatcherEvent::Failed {
+            ctx.event(DispatcherEvent::OpCodeError {
                 opcode: r.opcode,
-                seq: r.seq,
                 status: r.status as u8,
             });
         }

@@ -1,5 +1,6 @@
 //! The kernel's services (F Prime's core `Svc`): command dispatcher, event log, telemetry
-//! channel service, parameter database, rate groups, health and the command sequencer.
+//! channel service, parameter database, rate groups, health, the command sequencer, and
+//! the ground links (the native one, `link`, and F Prime's, `fprime`).
 //! Each is an ordinary component, tested through the harness; the traits below are the
 //! hooks through which a topology hands them the bus.
 
@@ -7,6 +8,7 @@ pub mod dispatcher;
 #[cfg(feature = "std")]
 pub mod driver;
 pub mod event_log;
+pub mod fprime;
 pub mod health;
 pub mod link;
 pub mod param_db;
