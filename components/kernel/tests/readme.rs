@@ -7,6 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use kernel::Component;
+use kernel::svc::fprime::{FprimeDeframer, FprimeFramer};
 use kernel::svc::{
     dispatcher::Dispatcher, event_log::EventLog, health::Health, link::Deframer, link::Framer,
     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan,
@@ -103,6 +104,25 @@ fn generate() -> String {
         "Decodes received bytes (`on_bytes`, `on_frame`) into commands on `Command[0]` and \
          data products (`Body::Data`, no command response) on `Data[port]` (the port the \
          product names, `0..DATA_PORTS`); a malformed packet is refused with an event.",
+    );
+    section::<FprimeFramer>(
+        &mut s,
+        "F Prime framer",
+        "svc::fprime::FprimeFramer",
+        "Frames events and telemetry packets as F Prime packets in F Prime frames \
+         (`0xDEADBEEF`, U32 length, payload, CRC-32) for the F Prime GDS, in a bounded queue \
+         the transport pops (`pop_frame`; idle until a transport `attach`es); passes each \
+         event and packet on to another link's framer (`Event[0]`, `Tlm[0]`, when connected).",
+    );
+    section::<FprimeDeframer>(
+        &mut s,
+        "F Prime deframer",
+        "svc::fprime::FprimeDeframer",
+        "Finds F Prime frames in the byte stream from the GDS (`on_bytes`), sliding byte by \
+         byte over keepalives and garbage; converts each command's big-endian arguments to \
+         the kernel's from the deployment's descriptors and sends it on `Command[0]`; an \
+         oversized frame, a wrong CRC, a packet that is not a command or arguments that do \
+         not decode are counted and reported by an event.",
     );
     s
 }
