@@ -8,9 +8,20 @@ use testbed::SimFlight as Flight;
 use topology::flight::flight_tlm_groups;
 
 const FAST: [&str; 4] = ["arm.Q", "arm.TIP_POSE", "ft.WRENCH", "reg.ALPHA_E_DEG"];
-const SERVICES: [&str; 11] = [
-    "cmd_disp", "seq", "evlog", "tlm_chan", "prm_db", "rg", "health", "framer", "uplink",
-    "deframer", "downlink",
+const SERVICES: [&str; 13] = [
+    "cmd_disp",
+    "seq",
+    "evlog",
+    "tlm_chan",
+    "prm_db",
+    "rg",
+    "health",
+    "framer",
+    "uplink",
+    "deframer",
+    "downlink",
+    "fp_framer",
+    "fp_deframer",
 ];
 
 #[test]

@@ -54,7 +54,8 @@ crate::ports! {
             sync on_response: CmdResponse [1] optional,
         }
         /// Output ports of the F Prime framer (its frames go to the transport through
-        /// [`FprimeFramer::pop_frame`]).
+        /// [`FprimeFramer::pop_frame`]). (Stored inline, not boxed: no allocation.)
+        #[allow(clippy::large_enum_variant)]
         #[derive(Clone, Debug, PartialEq)]
         outputs FprimeFramerOut {
             /// Each event received, passed on to another link.
