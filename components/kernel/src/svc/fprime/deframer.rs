@@ -1,5 +1,5 @@
 //! The F Prime deframer: the byte stream from the GDS to commands for the dispatcher.
-//! Frames are found by [`FrameReader`](super::frame::FrameReader) (byte-by-byte resync over
+//! Frames are found by [`FrameReader`] (byte-by-byte resync over
 //! keepalives and garbage); each command's big-endian arguments are converted to the
 //! kernel's from the deployment's command descriptors. An oversized frame, a wrong CRC, a
 //! packet that is not a command, or arguments that do not decode are counted and reported
