@@ -57,6 +57,8 @@ pub struct Options {
     /// Sequence lines run before the generated start-up (e.g. `R0 ctrl.FORCE_LIMIT_PRM_SET
     /// 45`), one a line; empty by default.
     pub prelude: String,
+    /// The F Prime GDS to connect to (`HOST:PORT`, `flight --gds`), beside the other link.
+    pub gds: Option<String>,
 }
 
 /// The ground link of a run over LCM (`flight --link URL [--key FILE]`).
@@ -115,6 +117,7 @@ impl Options {
             segment_s: 0.02,
             link: None,
             prelude: String::new(),
+            gds: None,
         }
     }
 }
@@ -293,6 +296,7 @@ struct Stats {
 pub struct FlightRun {
     /// The deployment.
     pub topo: Box<SimFlight>,
+    gds: Option<crate::gds::GdsLink>,
     clock: SimClock,
     feeder: Feeder,
     stats: Stats,
@@ -419,6 +423,13 @@ impl FlightRun {
             ..FlightConfig::new(hw, model, scaling, tool)
         };
         let mut topo = Box::new(SimFlight::build(config)?);
+        let gds = match &options.gds {
+            Some(addr) => {
+                topo.fp_framer.comp.attach();
+                Some(crate::gds::GdsLink::start(addr)?)
+            }
+            None => None,
+        };
         topo.start();
         let run_op = topo.seq.base
             + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
@@ -459,6 +470,7 @@ impl FlightRun {
         Ok(Self {
             link_utc_offset_us,
             transport,
+            gds,
             feeder,
             topo,
             clock: SimClock::new(),
@@ -499,7 +511,21 @@ impl FlightRun {
                     uplink_frame(topo, b)
                 });
         }
+        if let Some(g) = &mut self.gds {
+            for _ in 0..MAX_RX_PER_TICK {
+                let Some((chunk, n)) = g.recv() else { break };
+                let topo = &mut self.topo;
+                let (c, mut ctx) = topo.fp_deframer.split(&mut topo.bus);
+                c.on_bytes(&mut ctx, 0, chunk.get(..n).unwrap_or_default());
+                topo.propagate();
+            }
+        }
         self.topo.tick(now);
+        while let Some(f) = self.topo.fp_framer.comp.pop_frame() {
+            if let Some(g) = &mut self.gds {
+                g.send(f);
+            }
+        }
         while let Some(f) = self.topo.downlink.comp.pop() {
             if let Some(t) = &mut self.transport {
                 t.end.send(&f);
@@ -578,7 +604,7 @@ impl FlightRun {
     /// Runs to the end: in simulated time, or holding 1 kHz against the wall clock.
     pub fn run(&mut self) -> Option<kernel::svc::driver::DriverStats> {
         self.wall = std::time::Instant::now();
-        if self.options.realtime || self.options.link.is_some() {
+        if self.options.realtime || self.options.link.is_some() || self.options.gds.is_some() {
             self.topo.timer = kernel::svc::driver::monotonic_ns;
             let remaining = self.end_us.saturating_sub(self.clock.now().as_micros()) / 1000;
             let cfg = kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1));
@@ -763,6 +789,9 @@ pub fn run(options: Options) -> Result<serde_json::Value, String> {
     let rt = r.run();
     r.flush()?;
     let mut s = r.summary();
+    if let Some(g) = &r.gds {
+        s["gds"] = g.summary();
+    }
     if let Some(st) = rt {
         s["realtime"] = json!({
             "achieved_hz": st.achieved_hz(),
