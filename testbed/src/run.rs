@@ -54,6 +54,9 @@ pub struct Options {
     pub segment_s: f64,
     /// The ground link over LCM; `None`: the closed loop's in-process link.
     pub link: Option<LinkOptions>,
+    /// Load the scenario's start-up sequence on board and run it at start (`seq.RUN` at
+    /// time 0); off: nothing is loaded and the ground uplinks it (`ground demo`).
+    pub startup_on_board: bool,
 }
 
 /// The ground link of a run over LCM (`flight --link URL [--key FILE]`).
@@ -111,6 +114,7 @@ impl Options {
             link_lead_s: 0.2,
             segment_s: 0.02,
             link: None,
+            startup_on_board: true,
         }
     }
 }
@@ -406,22 +410,28 @@ impl FlightRun {
         let feeder_link = link.clone();
         let config = FlightConfig {
             tip_m: sc.sensor.tip_m,
-            startup_sequence: startup_sequence(&sc, &options),
+            startup_sequence: if options.startup_on_board {
+                startup_sequence(&sc, &options)
+            } else {
+                String::new()
+            },
             link,
             ..FlightConfig::new(hw, model, scaling, tool)
         };
         let mut topo = Box::new(SimFlight::build(config)?);
         topo.start();
-        let run_op = topo.seq.base
-            + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
-        topo.command(
-            1,
-            CommandPacket {
-                opcode: run_op,
-                seq: 1,
-                args: heapless::Vec::new(),
-            },
-        );
+        if options.startup_on_board {
+            let run_op = topo.seq.base
+                + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
+            topo.command(
+                1,
+                CommandPacket {
+                    opcode: run_op,
+                    seq: 1,
+                    args: heapless::Vec::new(),
+                },
+            );
+        }
         let seconds = options.seconds.unwrap_or(sc.run.duration_s).max(0.0);
         let end_us = (seconds * 1e6).round() as u64;
         let csv = match &options.telemetry_csv {

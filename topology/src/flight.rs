@@ -46,6 +46,10 @@ use wam::{Jr3Scaling, ToolMass};
 /// the teleop player's `seg_in`).
 pub const MOTION_DATA_PORT: u8 = 0;
 
+/// The deframer's data port whose products are steps of a sequence the ground uplinks
+/// (wired to the sequencer's `on_load`, see `kernel::svc::sequencer::UploadStep`).
+pub const SEQUENCE_DATA_PORT: u8 = 1;
+
 /// The most distinct fault events the downlink keeps for the run summary.
 pub const MAX_FAULT_KINDS: usize = link::downlink::MAX_FAULT_KINDS;
 
@@ -91,6 +95,7 @@ kernel::topology! {
             deframer: Deframer = 0x0108_0000 {
                 Command[0] -> cmd_disp.on_command[0],
                 Data[0] => teleop.seg_in[0],
+                Data[1] -> seq.on_load[0],
             },
             downlink: SecureDownlink = 0x0109_0000 {},
         }
@@ -273,13 +278,21 @@ impl<H: ArmHardware> Flight<H> {
                 first_seq: l.downlink_first_seq,
                 utc_offset_us: l.utc_offset_us,
                 groups: flight_tlm_groups(),
-            }),
+            })
+            .with_dictionary_hash(Self::dictionary_hash()),
         }))
     }
 
     /// The deployment's dictionary, as JSON.
     pub fn dictionary() -> serde_json::Value {
         kernel::dictionary::deployment_json(&Self::DEPLOYMENT)
+    }
+
+    /// The hash of [`Flight::dictionary`] (`kernel::dictionary::hash`), downlinked on
+    /// `downlink.DICTIONARY_HASH`. Computed at start-up (it allocates), never on the run
+    /// path.
+    pub fn dictionary_hash() -> u32 {
+        kernel::dictionary::hash(&Self::dictionary())
     }
 
     /// The deployment drawn as a Graphviz graph (`flight topology --dot`).

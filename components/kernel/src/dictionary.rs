@@ -44,6 +44,15 @@ pub fn format_event(format: &str, args: &[Value]) -> String {
     out
 }
 
+/// The dictionary's hash: CRC-32 (ISO-HDLC) of its compact JSON text. The flight
+/// software downlinks it (`downlink.DICTIONARY_HASH`); the ground computes it of the
+/// dictionary it uses (built in, or the file `flight dictionary` wrote: parsing and
+/// re-serializing gives the same text) and warns when the two differ.
+pub fn hash(dictionary: &Json) -> u32 {
+    let text = serde_json::to_string(dictionary).unwrap_or_default();
+    crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(text.as_bytes())
+}
+
 /// `inst.port[n]`, as the dictionary writes one end of a connection.
 pub fn port_ref(p: &PortRef) -> String {
     format!("{}.{}[{}]", p.instance, p.port, p.index)

@@ -69,6 +69,10 @@ kernel::telemetry! {
         GroupDropTx = 0x0A: [u32; 3] [on_change],
         /// Telemetry packets waiting, by group.
         GroupQueued = 0x0B: [u32; 3],
+        /// The hash of the deployment's dictionary (CRC-32 of its compact JSON, see
+        /// `kernel::dictionary::hash`), once a second: the ground warns when it differs
+        /// from the dictionary it uses.
+        DictionaryHash = 0x0C: u32,
     }
 }
 
@@ -254,6 +258,9 @@ pub struct SecureDownlink {
     /// Fault events seen: (global event id, count).
     pub faults: heapless::Vec<(u32, u32), MAX_FAULT_KINDS>,
     scratch: FrameBuf,
+    dictionary_hash: u32,
+    /// When the dictionary hash was last written (µs).
+    hash_sent_us: Option<u64>,
 }
 
 /// A group's counters, as [`SecureDownlink::group_stats`] reports them.
@@ -272,6 +279,13 @@ pub struct GroupStats {
 }
 
 impl SecureDownlink {
+    /// The same downlink, sending `hash` (the deployment dictionary's, computed at
+    /// start-up) on `DICTIONARY_HASH` once a second.
+    pub fn with_dictionary_hash(mut self, hash: u32) -> Self {
+        self.dictionary_hash = hash;
+        self
+    }
+
     /// A downlink with its configuration and the default budget.
     pub fn new(cfg: DownlinkConfig) -> Self {
         Self {
@@ -288,6 +302,8 @@ impl SecureDownlink {
             drops: [0; 4],
             faults: heapless::Vec::new(),
             scratch: FrameBuf::new(),
+            dictionary_hash: 0,
+            hash_sent_us: None,
         }
     }
 
@@ -558,6 +574,14 @@ impl Component for SecureDownlink {
             ));
             ctx.tlm(DownlinkTlm::GroupDropTx(self.group_counts(|g| g.drop_tx)));
             ctx.tlm(DownlinkTlm::GroupQueued(queued));
+            let now = ctx.now().as_micros();
+            if self
+                .hash_sent_us
+                .is_none_or(|t| now.saturating_sub(t) >= 1_000_000)
+            {
+                self.hash_sent_us = Some(now);
+                ctx.tlm(DownlinkTlm::DictionaryHash(self.dictionary_hash));
+            }
         }
     }
 

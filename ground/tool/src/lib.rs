@@ -1,13 +1,25 @@
 //! The ground side of the link (specified in `ground/LINK.md`):
 //!
-//! - [`keyfile`]: key generation and loading (mode 0600 enforced), the sequence numbers
-//!   that survive the process.
-//! - [`transport`]: one end of the link on an LCM bus (`FSW_UPLINK`, `FSW_DOWNLINK`).
-//! - [`client`]: commands by name, downlink frames authenticated and decoded into JSON.
-//! - [`delay`]: the delay line (delay, jitter, loss, duplication, reordering), in process
-//!   or as `ground relay`.
+//! - [`keyfile`], [`transport`], [`client`], [`delay`]: the link's ground end (re-exported
+//!   from the `groundlink` crate, which the test bed shares): keys, the LCM transport,
+//!   commands by name and the downlink decoded by name, the delay line.
+//! - [`dict`]: the dictionary the tool works with (built in, or a file from
+//!   `flight dictionary`), its hash, nearest-name suggestions, argument checks.
+//! - [`session`]: a ground session on a link: sends commands and data products, receives
+//!   and authenticates the downlink, measures the one-way delay, records the traffic.
+//! - [`seq`]: sequence files checked against the dictionary and uplinked to the
+//!   on-board sequencer.
+//! - [`teleop`]: operator motion scripts and the local predictive model of the robot.
+//! - [`log`]: LCM event logs of the link: record, play, export to CSV.
+//! - [`demo`]: the whole system in one process (flight software, simulated robot, delayed
+//!   link, this tool).
 
-pub mod client;
-pub mod delay;
-pub mod keyfile;
-pub mod transport;
+pub use groundlink::{client, delay, keyfile, transport};
+
+pub mod cmd;
+pub mod demo;
+pub mod dict;
+pub mod log;
+pub mod seq;
+pub mod session;
+pub mod teleop;

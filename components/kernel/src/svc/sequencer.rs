@@ -43,11 +43,21 @@
 //!
 //! Wiring: `Command[0] => cmd_disp.cmd_in[1]` and, on the dispatcher,
 //! `Status[1] -> seq.on_status[0]`.
+//!
+//! # Uplinking a sequence
+//!
+//! The ground replaces the loaded sequence with one of its own, step by step, as uplink
+//! data products on [`Sequencer::on_load`] (wired from a deframer data port), each the
+//! postcard of an [`UploadStep`]: step 0 clears what was loaded, each next step must be
+//! the next index, and when the last (`total`) arrives the `LOADED` event goes down; then
+//! `RUN` runs it. A step out of order, malformed or arriving while a sequence runs is
+//! refused with `LOAD_REFUSED` (and an incomplete upload refuses `RUN`). A step's line is
+//! its index plus one (the ground maps it back to its file).
 
 use crate::bus::CmdResponse;
 use crate::component::{CmdReply, CmdToken, Component, ComponentKind, Ctx, PortNum};
 use crate::defs::{CmdStatus, PRM_SET_BASE, THROTTLE_CLEAR, encode_scalar};
-use crate::packet::{CommandPacket, MAX_CMD_ARGS};
+use crate::packet::{CommandPacket, DataPacket, MAX_CMD_ARGS};
 use crate::topology::InstanceDef;
 use crate::value::{Value, ValueType};
 
@@ -85,6 +95,11 @@ crate::events! {
         Cancelled = 0x05 { index: u32 } WarningLo "sequence cancelled before command {}",
         /// RUN found no valid sequence (`line` 0: none was given).
         NotLoaded = 0x06 { line: u32, reason: u8 } WarningHi "no sequence to run (load error at line {}, reason {})",
+        /// A sequence uplinked by the ground is loaded whole.
+        Loaded = 0x07 { steps: u32 } ActivityHi "sequence uplinked: {} commands loaded",
+        /// An uplinked step was refused (reason: 1 a sequence is running, 2 malformed,
+        /// 3 out of order, 4 too many steps, 5 RUN before the upload completed).
+        LoadRefused = 0x08 { index: u32, reason: u8 } WarningLo "uplinked sequence step {} refused (reason {})",
     }
 }
 
@@ -118,6 +133,8 @@ crate::ports! {
         inputs {
             /// The dispatcher's response to each command the sequencer sent.
             sync on_status: CmdResponse [1],
+            /// One step of a sequence uplinked by the ground (an [`UploadStep`]).
+            sync on_load: DataPacket [1] optional,
         }
         /// Output ports of the sequencer.
         #[derive(Clone, Debug, PartialEq)]
@@ -150,6 +167,53 @@ pub struct Step {
 
 /// A loaded sequence.
 pub type Sequence = heapless::Vec<Step, MAX_STEPS>;
+
+/// The most argument bytes of one uplinked step (the step fits one data product).
+pub const UPLOAD_ARGS: usize = 40;
+
+/// One step of a sequence uplinked by the ground, the payload of a data product for
+/// [`Sequencer::on_load`] (postcard).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct UploadStep {
+    /// Its index, from 0 (step 0 starts a new upload).
+    pub index: u8,
+    /// How many steps the sequence has.
+    pub total: u8,
+    /// `A` (absolute, on the deployment's clock) rather than `R` (relative).
+    pub absolute: bool,
+    /// Its time tag (µs).
+    pub time_us: u64,
+    /// The command's global opcode.
+    pub opcode: u32,
+    /// The command's postcard-encoded arguments.
+    pub args: heapless::Vec<u8, UPLOAD_ARGS>,
+}
+
+impl UploadStep {
+    /// The step of `s` at `index` of `total`; `None` if its arguments are longer than
+    /// [`UPLOAD_ARGS`] or the counts exceed a byte.
+    pub fn from_step(s: &Step, index: usize, total: usize) -> Option<Self> {
+        let (absolute, time_us) = match s.when {
+            When::Relative(t) => (false, t),
+            When::Absolute(t) => (true, t),
+        };
+        Some(Self {
+            index: u8::try_from(index).ok()?,
+            total: u8::try_from(total).ok()?,
+            absolute,
+            time_us,
+            opcode: s.cmd.opcode,
+            args: heapless::Vec::from_slice(&s.cmd.args).ok()?,
+        })
+    }
+
+    /// The data product for deframer port `port`; `None` if it does not fit.
+    pub fn encode(&self, port: u8) -> Option<DataPacket> {
+        let mut buf = [0u8; crate::packet::MAX_DATA];
+        let bytes = postcard::to_slice(self, &mut buf).ok()?;
+        DataPacket::new(port, bytes)
+    }
+}
 
 /// Why a sequence did not load.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -465,6 +529,8 @@ pub struct Sequencer {
     next_seq: u32,
     completed: u32,
     failed: u32,
+    /// The step count of the sequence being uplinked, if one is.
+    upload_total: Option<usize>,
 }
 
 impl Sequencer {
@@ -483,6 +549,7 @@ impl Sequencer {
             next_seq: SEQ_BASE,
             completed: 0,
             failed: 0,
+            upload_total: None,
         }
     }
 
@@ -546,6 +613,57 @@ impl Sequencer {
         self.schedule_step(ctx, next);
     }
 
+    /// Input port: one step of a sequence the ground uplinks (see the module's
+    /// documentation).
+    pub fn on_load(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, d: &DataPacket) {
+        let refuse = |ctx: &mut Ctx<'_, Self>, index: u32, reason: u8| {
+            ctx.event(SequencerEvent::LoadRefused { index, reason });
+        };
+        let Ok(u) = postcard::from_bytes::<UploadStep>(&d.bytes) else {
+            refuse(ctx, 0, 2);
+            return;
+        };
+        let index = u32::from(u.index);
+        if self.state != SeqState::Idle {
+            refuse(ctx, index, 1);
+            return;
+        }
+        if u.index == 0 {
+            self.steps.clear();
+            self.load_error = None;
+            self.upload_total = Some(usize::from(u.total));
+        }
+        if self.upload_total.is_none() || usize::from(u.index) != self.steps.len() {
+            refuse(ctx, index, 3);
+            return;
+        }
+        let mut args = heapless::Vec::new();
+        // UPLOAD_ARGS < MAX_CMD_ARGS: always fits.
+        let _ = args.extend_from_slice(&u.args);
+        let step = Step {
+            when: if u.absolute {
+                When::Absolute(u.time_us)
+            } else {
+                When::Relative(u.time_us)
+            },
+            cmd: CommandPacket {
+                opcode: u.opcode,
+                seq: 0,
+                args,
+            },
+            line: index.saturating_add(1),
+        };
+        if self.steps.push(step).is_err() {
+            refuse(ctx, index, 4);
+            return;
+        }
+        if Some(self.steps.len()) == self.upload_total {
+            ctx.event(SequencerEvent::Loaded {
+                steps: crate::value::sat_u32(self.steps.len()),
+            });
+        }
+    }
+
     /// Prepares step `index` (or completes the sequence when there is none).
     fn schedule_step(&mut self, ctx: &mut Ctx<'_, Self>, index: usize) {
         let now = ctx.now().as_micros();
@@ -581,6 +699,13 @@ impl Component for Sequencer {
             SequencerCmd::Run {} => {
                 if self.state != SeqState::Idle {
                     return CmdReply::Done(CmdStatus::Busy);
+                }
+                if let Some(total) = self.upload_total.filter(|t| self.steps.len() < *t) {
+                    ctx.event(SequencerEvent::LoadRefused {
+                        index: crate::value::sat_u32(total),
+                        reason: 5,
+                    });
+                    return CmdReply::Done(CmdStatus::ExecutionError);
                 }
                 if self.steps.is_empty() {
                     let e = self.load_error.unwrap_or(SeqError {

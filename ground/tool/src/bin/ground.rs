@@ -1,31 +1,103 @@
 //! The ground tool of the link.
 //!
 //! ```text
-//! ground keygen FILE
-//! ground --link URL --key FILE [--uplink CH] [--downlink CH] cmd NAME [ARG ...] [--timeout S]
-//! ground --link URL --key FILE [--uplink CH] [--downlink CH] monitor --plain [--seconds S]
-//! ground --link URL --key FILE [--uplink CH] [--downlink CH] heartbeat [--period S] [--seconds S]
-//! ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S]
-//!        [--loss P] [--dup P] [--reorder P] [--seed N]
+//! ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH]
+//!        [--delay S] SUBCOMMAND
+//!   demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet]
+//!   cmd NAME [ARG ...] [--at T] [--timeout S]
+//!   seq FILE [--check]
+//!   teleop --script FILE [--timeout S]
+//!   monitor --plain [--seconds S]
+//!   log record FILE [--seconds S] | log play FILE [--speed X] | log export-csv FILE --out DIR
+//!   heartbeat [--period S] [--seconds S]
+//!   dictionary                      # the dictionary in use: source, hash, counts
+//!   keygen FILE
+//!   relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S]
+//!         [--loss P] [--dup P] [--reorder P] [--seed N]
 //! ```
 //!
-//! `cmd` exits 0 only for an OK response; `monitor --plain` prints one JSON line per
-//! downlinked response, event and telemetry value (and a `link` line each second with the
-//! age of the last frame, `"up": false` after 5 s of silence).
+//! Defaults: `--link` LCM's default URL (`LCM_DEFAULT_URL` or udpm), `--key link.key`,
+//! the dictionary of the flight software the tool was built with (a warning when the
+//! flight's downlinked hash differs). `--delay S` sets the one-way delay instead of
+//! measuring it from the downlink's time tags.
+//!
+//! `cmd` prints progress on stderr and one JSON line on stdout; it exits 0 only for an OK
+//! response: 2 refused before sending (unknown name, bad argument; nothing is sent),
+//! 3 INVALID_OPCODE, 4 VALIDATION_ERROR, 5 FORMAT_ERROR, 6 EXECUTION_ERROR, 7 BUSY, 8 no
+//! response in time. `seq` exits 0 when the sequence completed, 1 when a step failed
+//! (named), 2 when the file does not check, 6 when the flight refused it, 8 without
+//! progress. `monitor --plain` prints one JSON line per downlinked response, event and
+//! telemetry value (and a `link` line each second with the age of the last frame,
+//! `"up": false` after 5 s of silence). Any other error: a message and exit 1.
 
-use ground::client::{DownlinkReceiver, encode_command, packet_json, seal_packet};
+use ground::client::{DownlinkReceiver, packet_json};
 use ground::delay::{DelayConfig, DelayLine};
+use ground::dict::Dictionary;
 use ground::keyfile::{self, TxSeq, unix_us};
+use ground::session::{LcmWire, SeqSource, Session};
 use ground::transport::{DOWNLINK, LcmEnd, UPLINK};
 use kernel::packet::Body;
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 fn usage() -> ! {
     eprintln!(
-        "usage: ground keygen FILE\n       ground --link URL --key FILE cmd NAME [ARG ...]\n       ground --link URL --key FILE monitor --plain [--seconds S]\n       ground --link URL --key FILE heartbeat [--period S] [--seconds S]\n       ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S] [--loss P] [--dup P] [--reorder P] [--seed N]"
+        "usage: ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH] [--delay S] SUBCOMMAND\n\
+         \x20 demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet]\n\
+         \x20 cmd NAME [ARG ...] [--at T] [--timeout S]\n\
+         \x20 seq FILE [--check]\n\
+         \x20 teleop --script FILE [--timeout S]\n\
+         \x20 monitor --plain [--seconds S]\n\
+         \x20 log record FILE [--seconds S] | log play FILE [--speed X] | log export-csv FILE --out DIR\n\
+         \x20 heartbeat [--period S] [--seconds S]\n\
+         \x20 dictionary\n\
+         \x20 keygen FILE\n\
+         \x20 relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S] [--loss P] [--dup P] [--reorder P] [--seed N]"
     );
+    std::process::exit(2)
+}
+
+/// What every subcommand on the link shares.
+struct Globals {
+    link: Option<String>,
+    key: Option<PathBuf>,
+    dictionary: Option<PathBuf>,
+    up: String,
+    down: String,
+    delay_s: Option<f64>,
+}
+
+impl Globals {
+    fn url(&self) -> String {
+        self.link.clone().unwrap_or_else(lcm::url::Url::default_url)
+    }
+    fn key_path(&self) -> PathBuf {
+        self.key
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("link.key"))
+    }
+    fn dict(&self) -> Dictionary {
+        match &self.dictionary {
+            Some(p) => Dictionary::load(p).unwrap_or_else(|e| fail(e)),
+            None => Dictionary::builtin(),
+        }
+    }
+    /// A session and its wire on the link.
+    fn session(&self) -> (Session, LcmWire) {
+        let kp = self.key_path();
+        let k = keyfile::load(&kp).unwrap_or_else(|e| fail(e));
+        let wire =
+            LcmWire::new(&self.url(), Some(&self.up), Some(&self.down)).unwrap_or_else(|e| fail(e));
+        let mut s = Session::new(k, self.dict(), SeqSource::Persisted(TxSeq::open(&kp)));
+        s.print_warnings = true;
+        s.configured_delay_us = self.delay_s.map(|d| (d.max(0.0) * 1e6).round() as u64);
+        (s, wire)
+    }
+}
+
+fn refuse(e: impl std::fmt::Display) -> ! {
+    eprintln!("ground: {e}");
     std::process::exit(2)
 }
 
@@ -43,21 +115,31 @@ fn num<T: std::str::FromStr>(v: Option<&String>, name: &str) -> T {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut link = None;
-    let mut key = None;
-    let (mut up, mut down) = (UPLINK.to_string(), DOWNLINK.to_string());
+    let mut g = Globals {
+        link: None,
+        key: None,
+        dictionary: None,
+        up: UPLINK.to_string(),
+        down: DOWNLINK.to_string(),
+        delay_s: None,
+    };
     let mut i = 0;
     while i < args.len() {
+        let v = || args.get(i + 1).cloned().unwrap_or_else(|| usage());
         match args[i].as_str() {
-            "--link" => link = args.get(i + 1).cloned(),
-            "--key" => key = args.get(i + 1).map(PathBuf::from),
-            "--uplink" => up = args.get(i + 1).cloned().unwrap_or_else(|| usage()),
-            "--downlink" => down = args.get(i + 1).cloned().unwrap_or_else(|| usage()),
+            "--link" => g.link = Some(v()),
+            "--key" => g.key = Some(PathBuf::from(v())),
+            "--dictionary" => g.dictionary = Some(PathBuf::from(v())),
+            "--uplink" => g.up = v(),
+            "--downlink" => g.down = v(),
+            "--delay" => g.delay_s = Some(num(args.get(i + 1), "--delay")),
+            "-h" | "--help" => usage(),
             _ => break,
         }
         i += 2;
     }
     let rest = args.get(i..).unwrap_or_default();
+    let sub = rest.get(1..).unwrap_or_default();
     match rest.first().map(String::as_str) {
         Some("keygen") => {
             let Some(p) = rest.get(1) else { usage() };
@@ -66,87 +148,217 @@ fn main() {
                 Err(e) => fail(e),
             }
         }
-        Some("relay") => relay(rest.get(1..).unwrap_or_default()),
-        Some(c @ ("cmd" | "monitor" | "heartbeat")) => {
-            let (Some(url), Some(kp)) = (link, key) else {
-                fail("cmd and monitor need --link URL and --key FILE")
-            };
+        Some("relay") => relay(sub),
+        Some("demo") => demo(sub, &g),
+        Some("cmd") => cmd(sub, &g),
+        Some("seq") => seq(sub, &g),
+        Some("teleop") => teleop(sub, &g),
+        Some("log") => log(sub, &g),
+        Some("dictionary") => {
+            let d = g.dict();
+            println!(
+                "{}",
+                json!({"source": d.source, "hash": format!("{:08x}", d.hash), "commands": d.commands.len(), "events": d.events.len(), "channels": d.channels.len()})
+            );
+        }
+        Some(c @ ("monitor" | "heartbeat")) => {
+            let kp = g.key_path();
             let k = keyfile::load(&kp).unwrap_or_else(|e| fail(e));
-            let mut end = LcmEnd::new(&url, &down, &up).unwrap_or_else(|e| fail(e));
+            let mut end = LcmEnd::new(&g.url(), &g.down, &g.up).unwrap_or_else(|e| fail(e));
             let mut rx = DownlinkReceiver::new(k.clone(), 60.0);
-            if c == "cmd" {
-                cmd(
-                    rest.get(1..).unwrap_or_default(),
-                    &k,
-                    &kp,
-                    &mut end,
-                    &mut rx,
-                )
-            } else if c == "heartbeat" {
-                heartbeat(rest.get(1..).unwrap_or_default(), &k, &kp, &mut end)
+            if c == "heartbeat" {
+                heartbeat(sub, &k, &kp, &mut end)
             } else {
-                monitor(rest.get(1..).unwrap_or_default(), &mut end, &mut rx)
+                monitor(sub, &mut end, &mut rx)
             }
         }
         _ => usage(),
     }
 }
 
-fn cmd(
+/// `--name VALUE` options and the positional arguments of a subcommand.
+fn split_opts(
     args: &[String],
-    key: &link::LinkKey,
-    kp: &std::path::Path,
-    end: &mut LcmEnd,
-    rx: &mut DownlinkReceiver,
-) {
-    let Some(name) = args.first() else { usage() };
-    let mut timeout = 30.0;
-    let mut cargs = Vec::new();
-    let mut i = 1;
+    with_value: &[&str],
+    flags: &[&str],
+) -> (Vec<(String, String)>, Vec<String>) {
+    let mut opts = Vec::new();
+    let mut pos = Vec::new();
+    let mut i = 0;
     while i < args.len() {
-        if args[i] == "--timeout" {
-            timeout = num(args.get(i + 1), "--timeout");
+        let a = &args[i];
+        if with_value.contains(&a.as_str()) {
+            let Some(v) = args.get(i + 1) else {
+                refuse(format!("{a} needs a value"))
+            };
+            opts.push((a.clone(), v.clone()));
             i += 2;
+        } else if flags.contains(&a.as_str()) {
+            opts.push((a.clone(), String::new()));
+            i += 1;
         } else {
-            cargs.push(args[i].clone());
+            pos.push(a.clone());
             i += 1;
         }
     }
-    let mut seq = TxSeq::open(kp);
-    let n = seq.take().unwrap_or_else(|e| fail(e));
-    let cseq = (n & 0x7FFF_FFFF) as u32;
-    let c = encode_command(name, &cargs, cseq).unwrap_or_else(|e| fail(e));
-    let op = c.opcode;
-    let frame = seal_packet(key, n, unix_us(), Body::Command(c)).unwrap_or_else(|e| fail(e));
-    let t0 = Instant::now();
-    end.send(&frame);
-    let deadline = t0 + Duration::from_secs_f64(timeout);
-    let mut result = None;
-    while result.is_none() && Instant::now() < deadline {
-        end.recv(Duration::from_millis(5), 64, &mut |b| {
-            if let Ok(Some(p)) = rx.open(b, unix_us()) {
-                if let Body::Response(r) = p.body {
-                    if r.seq == cseq && r.opcode == op {
-                        result = Some(r);
-                    }
-                }
-            }
-        });
+    (opts, pos)
+}
+
+fn opt<'a>(opts: &'a [(String, String)], name: &str) -> Option<&'a String> {
+    opts.iter().rev().find(|(n, _)| n == name).map(|(_, v)| v)
+}
+
+fn opt_num(opts: &[(String, String)], name: &str) -> Option<f64> {
+    opt(opts, name).map(|v| {
+        v.parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .unwrap_or_else(|| refuse(format!("{name} needs a number, not {v:?}")))
+    })
+}
+
+fn demo(args: &[String], g: &Globals) {
+    let (opts, pos) = split_opts(
+        args,
+        &["--seconds", "--delay", "--out"],
+        &["--realtime", "--quiet"],
+    );
+    if !pos.is_empty() {
+        usage()
     }
-    match result {
-        Some(r) => {
-            let rtt = t0.elapsed().as_secs_f64();
-            println!(
-                "{}",
-                json!({"command": name, "status": r.status.name(), "seq": r.seq, "round_trip_s": rtt})
-            );
-            std::process::exit(if r.status == kernel::CmdStatus::Ok {
-                0
-            } else {
-                1
-            })
+    let mut o = ground::demo::DemoOptions::new();
+    o.seconds = opt_num(&opts, "--seconds");
+    o.delay_s = opt_num(&opts, "--delay").or(g.delay_s).unwrap_or(o.delay_s);
+    o.realtime = opt(&opts, "--realtime").is_some();
+    o.verbose = opt(&opts, "--quiet").is_none();
+    if let Some(d) = opt(&opts, "--out") {
+        o.out = PathBuf::from(d);
+    }
+    match ground::demo::run(&o) {
+        Ok(s) => {
+            println!("{}", s.text());
+            println!("{}", s.json());
         }
-        None => fail(format!("{name}: no response within {timeout} s")),
+        Err(e) => fail(e),
+    }
+}
+
+fn cmd(args: &[String], g: &Globals) {
+    let (opts, pos) = split_opts(args, &["--at", "--timeout"], &[]);
+    let Some((name, cargs)) = pos.split_first() else {
+        usage()
+    };
+    let dict = g.dict();
+    // Refused before anything is opened or sent.
+    if let Err(e) = dict.encode(name, cargs, 0) {
+        refuse(e)
+    }
+    let timeout = opt_num(&opts, "--timeout").unwrap_or(30.0);
+    let at = opt_num(&opts, "--at");
+    let (mut s, mut wire) = g.session();
+    match ground::cmd::command(&mut s, &mut wire, name, cargs, at, timeout, &mut |m| {
+        eprintln!("ground: {m}")
+    }) {
+        Ok(r) => {
+            println!("{}", r.json());
+            std::process::exit(r.exit_code())
+        }
+        Err(ground::session::SendError::Invalid(e)) => refuse(e),
+        Err(e) => fail(e),
+    }
+}
+
+fn seq(args: &[String], g: &Globals) {
+    let (opts, pos) = split_opts(args, &[], &["--check"]);
+    let [file] = pos.as_slice() else { usage() };
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| refuse(format!("{file}: {e}")));
+    let dict = g.dict();
+    let steps = ground::seq::check(&text, &dict).unwrap_or_else(|e| refuse(format!("{file}: {e}")));
+    if opt(&opts, "--check").is_some() {
+        println!(
+            "{}",
+            json!({"sequence": file, "steps": steps.len(), "ok": true})
+        );
+        return;
+    }
+    let (mut s, mut wire) = g.session();
+    if !s.await_link(&mut wire, 10.0) {
+        fail("no downlink from the flight software within 10 s");
+    }
+    let out = ground::seq::run(&mut s, &mut wire, &steps, &mut |m| eprintln!("ground: {m}"));
+    let failing = match &out {
+        ground::seq::Outcome::Failed {
+            index, line, name, ..
+        }
+        | ground::seq::Outcome::TimedOut { index, line, name } => {
+            json!({"index": index, "line": line, "command": name})
+        }
+        _ => json!(null),
+    };
+    println!(
+        "{}",
+        json!({"sequence": file, "steps": steps.len(), "outcome": out.to_string(), "failing_step": failing})
+    );
+    if out.exit_code() != 0 {
+        eprintln!("ground: {file}: {out}");
+    }
+    std::process::exit(out.exit_code())
+}
+
+fn teleop(args: &[String], g: &Globals) {
+    let (opts, pos) = split_opts(args, &["--script", "--timeout"], &[]);
+    if !pos.is_empty() {
+        usage()
+    }
+    let Some(file) = opt(&opts, "--script") else {
+        refuse("teleop needs --script FILE (keyboard jogging is in the monitor)")
+    };
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| refuse(format!("{file}: {e}")));
+    let script =
+        ground::teleop::parse_script(&text).unwrap_or_else(|e| refuse(format!("{file}: {e}")));
+    let timeout = opt_num(&opts, "--timeout").unwrap_or(10.0);
+    let (mut s, mut wire) = g.session();
+    let mut model = ground::teleop::TeleopModel::new();
+    match ground::teleop::run_script(&mut s, &mut wire, &script, &mut model, timeout, &mut |m| {
+        eprintln!("ground: {m}")
+    }) {
+        Ok(r) => println!("{}", r.json()),
+        Err(e) => fail(e),
+    }
+}
+
+fn log(args: &[String], g: &Globals) {
+    let (opts, pos) = split_opts(args, &["--seconds", "--speed", "--out"], &[]);
+    let (Some(verb), Some(file)) = (pos.first(), pos.get(1)) else {
+        usage()
+    };
+    let path = Path::new(file);
+    match verb.as_str() {
+        "record" => {
+            let secs = opt_num(&opts, "--seconds").unwrap_or(f64::INFINITY);
+            match ground::log::record(&g.url(), path, secs) {
+                Ok(n) => println!("{}", json!({"log": file, "events": n})),
+                Err(e) => fail(e),
+            }
+        }
+        "play" => match ground::log::play(path, &g.url(), opt_num(&opts, "--speed")) {
+            Ok(n) => println!("{}", json!({"log": file, "events": n})),
+            Err(e) => fail(e),
+        },
+        "export-csv" => {
+            let Some(out) = opt(&opts, "--out") else {
+                refuse("export-csv needs --out DIR")
+            };
+            let k = keyfile::load(&g.key_path()).unwrap_or_else(|e| fail(e));
+            match ground::log::export_csv(path, Path::new(out), &k, &g.dict()) {
+                Ok(x) => println!(
+                    "{}",
+                    json!({"log": file, "files": x.files, "rows": x.rows, "events": x.events, "rejected": x.rejected, "log_events": x.log_events})
+                ),
+                Err(e) => fail(e),
+            }
+        }
+        _ => usage(),
     }
 }
 
