@@ -163,6 +163,33 @@ pub struct DemoOptions {
     pub verbose: bool,
     /// Makes the figures at the end.
     pub figures: FigureHook,
+    /// The dictionary to command with (default: the built-in one).
+    pub dictionary: Option<Dictionary>,
+    /// Go on when the flight's dictionary differs from it.
+    pub force: bool,
+}
+
+/// Why the demo did not run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DemoError {
+    /// The flight software's dictionary differs from the one given.
+    Dictionary(String),
+    /// Anything else.
+    Other(String),
+}
+
+impl std::fmt::Display for DemoError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Dictionary(e) | Self::Other(e) => f.write_str(e),
+        }
+    }
+}
+
+impl From<String> for DemoError {
+    fn from(e: String) -> Self {
+        Self::Other(e)
+    }
 }
 
 impl DemoOptions {
@@ -178,6 +205,8 @@ impl DemoOptions {
             segment_s: 0.1,
             verbose: true,
             figures: no_figures,
+            dictionary: None,
+            force: false,
         }
     }
 }
@@ -335,7 +364,7 @@ pub fn operator_plan(sc: &sim::Scenario, seg_s: f64, shift_us: u64, end_us: u64)
 
 /// Runs the demo; `progress` gets the progress lines (the bar goes to stderr when
 /// `verbose`).
-pub fn run(o: &DemoOptions) -> Result<DemoSummary, String> {
+pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
     let wall = Instant::now();
     let sc =
         sim::Scenario::load(&o.scenario).map_err(|e| format!("{}: {e}", o.scenario.display()))?;
@@ -386,7 +415,8 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, String> {
         }));
     }
     let first = wire.run.link_utc_us();
-    let mut s = Session::new(link_key, Dictionary::builtin(), SeqSource::Counter(first));
+    let dict = o.dictionary.clone().unwrap_or_else(Dictionary::builtin);
+    let mut s = Session::new(link_key, dict, SeqSource::Counter(first));
     s.print_warnings = o.verbose;
     let log = o.out.join("demo.lcmlog");
     s.record(&log)?;
@@ -397,7 +427,15 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, String> {
         }
     };
     if !s.await_link(&mut wire, 10.0) {
-        return Err("demo: no downlink from the flight software".into());
+        return Err("demo: no downlink from the flight software"
+            .to_string()
+            .into());
+    }
+    s.await_hash(&mut wire, 3.0);
+    if let Err(e) = s.check_dictionary() {
+        if !o.force {
+            return Err(DemoError::Dictionary(e));
+        }
     }
     say(&format!(
         "link up: one-way delay measured {:.3} s",

@@ -451,9 +451,9 @@ mod tests {
         let d = Dictionary::builtin();
         for (line, name, args) in [
             (
-                "ctrl.JOG 0.01 0 -0.5",
+                "ctrl.JOG 0.01 0 -0.05",
                 "ctrl.JOG",
-                vec!["0.01", "0", "-0.5"],
+                vec!["0.01", "0", "-0.05"],
             ),
             ("ctrl.SET_FORCE 5", "ctrl.SET_FORCE", vec!["5"]),
             ("arm.ENABLE", "arm.ENABLE", vec![]),

@@ -518,6 +518,37 @@ impl Session {
         true
     }
 
+    /// Waits until the flight software's dictionary hash came down (it goes once a
+    /// second), at most `timeout_s`: whether it matches the dictionary in use (`None`:
+    /// it did not come).
+    pub fn await_hash(&mut self, wire: &mut dyn Wire, timeout_s: f64) -> Option<bool> {
+        let t0 = wire.now_us();
+        while self.flight_hash.is_none() {
+            if wire.now_us().saturating_sub(t0) as f64 * 1e-6 > timeout_s {
+                return None;
+            }
+            self.pump(wire, Duration::from_millis(20));
+        }
+        self.dictionary_matches()
+    }
+
+    /// Whether the flight's downlinked dictionary hash matches the one in use (`None`:
+    /// not received yet).
+    pub fn dictionary_matches(&self) -> Option<bool> {
+        self.flight_hash.map(|h| h == self.dict.hash)
+    }
+
+    /// A refusal when the flight's dictionary is known to differ from the one in use.
+    pub fn check_dictionary(&self) -> Result<(), String> {
+        match (self.flight_hash, self.dictionary_matches()) {
+            (Some(h), Some(false)) => Err(format!(
+                "the flight software's dictionary (hash {h:08x}) does not match {} (hash {:08x}): refusing to command with it (use the flight's dictionary: `flight dictionary > FILE`, `--dictionary FILE`; or --force)",
+                self.dict.source, self.dict.hash
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// Waits for the response to `sent` (at most `timeout_s` on the wire's clock).
     pub fn await_response(
         &mut self,

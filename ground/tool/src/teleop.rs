@@ -597,10 +597,10 @@ mod tests {
         };
         m.sent(seg(2_000_000, 0.01), 0, 1_500_000);
         m.sent(seg(3_000_000, 0.02), 0, 2_500_000);
-        let x = |t| m.predicted_pose(t).unwrap().p.x;
-        assert!((x(2_000_000) - 0.0).abs() < 1e-12);
-        assert!((x(3_000_000) - 0.01).abs() < 1e-9);
-        assert!((x(4_000_000) - 0.03).abs() < 1e-9);
+        let x = |m: &TeleopModel, t| m.predicted_pose(t).unwrap().p.x;
+        assert!((x(&m, 2_000_000) - 0.0).abs() < 1e-12);
+        assert!((x(&m, 3_000_000) - 0.01).abs() < 1e-9);
+        assert!((x(&m, 4_000_000) - 0.03).abs() < 1e-9);
         assert_eq!(m.segments_in_flight().len(), 2);
         assert_eq!(m.state(&m.segments()[0], 1_000_000), SegmentState::InFlight);
         assert_eq!(
@@ -610,7 +610,7 @@ mod tests {
         // A stop at 3.5 s: half the second segment.
         m.stop(3_500_000);
         assert_eq!(m.stop_effective_at(), Some(3_500_000));
-        assert!((x(4_000_000) - 0.02).abs() < 1e-9);
+        assert!((x(&m, 4_000_000) - 0.02).abs() < 1e-9);
         // Telemetry confirms a later pose: the first segment is no longer in flight.
         m.confirm(3_100_000, Pose::identity());
         assert_eq!(m.segments_in_flight().len(), 1);

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH]
-//!        [--delay S] SUBCOMMAND
+//!        [--delay S] [--force] SUBCOMMAND
 //!   demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet]
 //!   cmd NAME [ARG ...] [--at T] [--timeout S]
 //!   seq FILE [--check]
@@ -18,8 +18,9 @@
 //!
 //! Defaults: `--link` LCM's default URL (`LCM_DEFAULT_URL` or udpm), `--key link.key`,
 //! the dictionary of the flight software the tool was built with (a warning when the
-//! flight's downlinked hash differs). `--delay S` sets the one-way delay instead of
-//! measuring it from the downlink's time tags.
+//! flight's downlinked hash differs: `cmd`, `seq`, `teleop` and `demo` then refuse with
+//! exit code 9, unless `--force`). `--delay S` sets the one-way delay instead of measuring
+//! it from the downlink's time tags.
 //!
 //! `cmd` prints progress on stderr and one JSON line on stdout; it exits 0 only for an OK
 //! response: 2 refused before sending (unknown name, bad argument; nothing is sent),
@@ -43,7 +44,7 @@ use std::time::{Duration, Instant};
 
 fn usage() -> ! {
     eprintln!(
-        "usage: ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH] [--delay S] SUBCOMMAND\n\
+        "usage: ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH] [--delay S] [--force] SUBCOMMAND\n\
          \x20 demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet]\n\
          \x20 cmd NAME [ARG ...] [--at T] [--timeout S]\n\
          \x20 seq FILE [--check]\n\
@@ -66,7 +67,11 @@ struct Globals {
     up: String,
     down: String,
     delay_s: Option<f64>,
+    force: bool,
 }
+
+/// Exit code when the flight software's dictionary differs from the one in use.
+const EXIT_DICTIONARY: i32 = 9;
 
 impl Globals {
     fn url(&self) -> String {
@@ -92,6 +97,24 @@ impl Globals {
         let mut s = Session::new(k, self.dict(), SeqSource::Persisted(TxSeq::open(&kp)));
         s.print_warnings = true;
         s.configured_delay_us = self.delay_s.map(|d| (d.max(0.0) * 1e6).round() as u64);
+        (s, wire)
+    }
+
+    /// A session whose dictionary was checked against the flight's downlinked hash
+    /// (waiting up to 3 s for it): a mismatch refuses (exit 9) unless `--force`.
+    fn checked_session(&self) -> (Session, LcmWire) {
+        let (mut s, mut wire) = self.session();
+        if s.await_hash(&mut wire, 3.0).is_none() {
+            eprintln!(
+                "ground: warning: the flight software's dictionary hash did not come down within 3 s: not checked"
+            );
+        }
+        if let Err(e) = s.check_dictionary() {
+            if !self.force {
+                eprintln!("ground: {e}");
+                std::process::exit(EXIT_DICTIONARY)
+            }
+        }
         (s, wire)
     }
 }
@@ -122,6 +145,7 @@ fn main() {
         up: UPLINK.to_string(),
         down: DOWNLINK.to_string(),
         delay_s: None,
+        force: false,
     };
     let mut i = 0;
     while i < args.len() {
@@ -133,6 +157,11 @@ fn main() {
             "--uplink" => g.up = v(),
             "--downlink" => g.down = v(),
             "--delay" => g.delay_s = Some(num(args.get(i + 1), "--delay")),
+            "--force" => {
+                g.force = true;
+                i += 1;
+                continue;
+            }
             "-h" | "--help" => usage(),
             _ => break,
         }
@@ -234,10 +263,16 @@ fn demo(args: &[String], g: &Globals) {
     if let Some(d) = opt(&opts, "--out") {
         o.out = PathBuf::from(d);
     }
+    o.dictionary = g.dictionary.as_ref().map(|_| g.dict());
+    o.force = g.force;
     match ground::demo::run(&o) {
         Ok(s) => {
             println!("{}", s.text());
             println!("{}", s.json());
+        }
+        Err(ground::demo::DemoError::Dictionary(e)) => {
+            eprintln!("ground: {e}");
+            std::process::exit(EXIT_DICTIONARY)
         }
         Err(e) => fail(e),
     }
@@ -255,7 +290,7 @@ fn cmd(args: &[String], g: &Globals) {
     }
     let timeout = opt_num(&opts, "--timeout").unwrap_or(30.0);
     let at = opt_num(&opts, "--at");
-    let (mut s, mut wire) = g.session();
+    let (mut s, mut wire) = g.checked_session();
     match ground::cmd::command(&mut s, &mut wire, name, cargs, at, timeout, &mut |m| {
         eprintln!("ground: {m}")
     }) {
@@ -281,7 +316,7 @@ fn seq(args: &[String], g: &Globals) {
         );
         return;
     }
-    let (mut s, mut wire) = g.session();
+    let (mut s, mut wire) = g.checked_session();
     if !s.await_link(&mut wire, 10.0) {
         fail("no downlink from the flight software within 10 s");
     }
@@ -317,7 +352,7 @@ fn teleop(args: &[String], g: &Globals) {
     let script =
         ground::teleop::parse_script(&text).unwrap_or_else(|e| refuse(format!("{file}: {e}")));
     let timeout = opt_num(&opts, "--timeout").unwrap_or(10.0);
-    let (mut s, mut wire) = g.session();
+    let (mut s, mut wire) = g.checked_session();
     let mut model = ground::teleop::TeleopModel::new();
     match ground::teleop::run_script(&mut s, &mut wire, &script, &mut model, timeout, &mut |m| {
         eprintln!("ground: {m}")
