@@ -1218,3 +1218,84 @@ fn event_decoding_inverts_the_arguments() {
     );
     assert_eq!(ToyEvent::decode(2, &[Value::U32(1)]), None, "no such event");
 }
+
+fn upload(h: &mut Harness<Sequencer>, text: &str, skip: Option<usize>) -> usize {
+    let steps = sequencer::parse(text, TestDeployment::INSTANCES).unwrap();
+    for (i, s) in steps.iter().enumerate() {
+        if Some(i) == skip {
+            continue;
+        }
+        let d = sequencer::UploadStep::from_step(s, i, steps.len())
+            .unwrap()
+            .encode(1)
+            .unwrap();
+        h.port(Sequencer::on_load, 0, &d);
+    }
+    steps.len()
+}
+
+#[test]
+fn sequencer_takes_a_sequence_uplinked_step_by_step_and_runs_it() {
+    let mut h = seq_harness("R0 toy.SET 1\n");
+    assert_eq!(upload(&mut h, "R0 toy.SET 5\nA3 toy.SET 6\n", None), 2);
+    assert_eq!(
+        kernel::assert_event!(h, SequencerEvent::Loaded { .. }),
+        SequencerEvent::Loaded { steps: 2 }
+    );
+    // The uplinked sequence replaced the loaded one, times and arguments kept.
+    assert_eq!(h.comp.steps().len(), 2);
+    assert_eq!(h.comp.steps()[1].when, When::Absolute(3_000_000));
+    assert_eq!(h.command(SequencerCmd::Run {}), Some(CmdStatus::Ok));
+    h.schedule();
+    let c0 = sent_cmd(&mut h).unwrap();
+    assert_eq!((c0.opcode, &c0.args[..]), (0x1000, &[5u8][..]));
+    answer(&mut h, &c0, CmdStatus::Ok);
+    h.advance_us(3_000_000);
+    h.schedule();
+    let c1 = sent_cmd(&mut h).unwrap();
+    assert_eq!(&c1.args[..], &[6u8][..]);
+    // While it runs, an upload is refused (busy) and changes nothing.
+    upload(&mut h, "R0 toy.FAIL\n", None);
+    assert_eq!(
+        kernel::assert_event!(h, SequencerEvent::LoadRefused { .. }),
+        SequencerEvent::LoadRefused {
+            index: 0,
+            reason: 1
+        }
+    );
+    assert_eq!(h.comp.steps().len(), 2);
+    answer(&mut h, &c1, CmdStatus::Ok);
+    kernel::assert_event!(h, SequencerEvent::Completed { .. });
+}
+
+#[test]
+fn an_incomplete_or_malformed_upload_is_refused_and_does_not_run() {
+    let mut h = seq_harness("");
+    // Step 1 of 3 lost: step 2 is out of order, and RUN refuses the incomplete upload.
+    upload(&mut h, "R0 toy.SET 5\nR0 toy.SET 6\nR0 toy.SET 7\n", Some(1));
+    assert_eq!(
+        kernel::assert_event!(h, SequencerEvent::LoadRefused { .. }),
+        SequencerEvent::LoadRefused {
+            index: 2,
+            reason: 3
+        }
+    );
+    kernel::assert_no_event!(h, SequencerEvent::Loaded { .. });
+    assert_eq!(
+        h.command(SequencerCmd::Run {}),
+        Some(CmdStatus::ExecutionError)
+    );
+    h.schedule();
+    assert!(sent_cmd(&mut h).is_none());
+    // Bytes that are not a step.
+    let d = kernel::packet::DataPacket::new(1, &[0xFF; 9]).unwrap();
+    h.port(Sequencer::on_load, 0, &d);
+    assert!(h.emitted().contains(&SequencerEvent::LoadRefused {
+        index: 0,
+        reason: 2
+    }));
+    // A whole upload afterwards loads and runs.
+    upload(&mut h, "R0 toy.SET 5\n", None);
+    kernel::assert_event!(h, SequencerEvent::Loaded { .. });
+    assert_eq!(h.command(SequencerCmd::Run {}), Some(CmdStatus::Ok));
+}
