@@ -1272,7 +1272,11 @@ fn sequencer_takes_a_sequence_uplinked_step_by_step_and_runs_it() {
 fn an_incomplete_or_malformed_upload_is_refused_and_does_not_run() {
     let mut h = seq_harness("");
     // Step 1 of 3 lost: step 2 is out of order, and RUN refuses the incomplete upload.
-    upload(&mut h, "R0 toy.SET 5\nR0 toy.SET 6\nR0 toy.SET 7\n", Some(1));
+    upload(
+        &mut h,
+        "R0 toy.SET 5\nR0 toy.SET 6\nR0 toy.SET 7\n",
+        Some(1),
+    );
     assert_eq!(
         kernel::assert_event!(h, SequencerEvent::LoadRefused { .. }),
         SequencerEvent::LoadRefused {

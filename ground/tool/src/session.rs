@@ -310,11 +310,6 @@ impl Session {
         self.offset_us.map(|o| o.saturating_add(t_us))
     }
 
-    fn seal(&mut self, now_us: u64, body: Option<Body>) -> Result<Vec<u8>, String> {
-        let n = self.seqs.next()?;
-        self.seal_as(n, now_us, body)
-    }
-
     fn seal_as(&mut self, n: u64, now_us: u64, body: Option<Body>) -> Result<Vec<u8>, String> {
         let frame = match body {
             Some(b) => crate::client::seal_packet(&self.key, n, now_us, b)?.to_vec(),
@@ -348,8 +343,9 @@ impl Session {
         self.dict
             .encode(name, args, 0)
             .map_err(SendError::Invalid)?;
-        let now = wire.now_us();
+        // The number first (persisting it takes time), then the clock.
         let fseq = self.seqs.next().map_err(SendError::Link)?;
+        let now = wire.now_us();
         // The command's number: the frame's, below the on-board sequencer's range.
         let n = (fseq & 0x7FFF_FFFF) as u32;
         let c = self
@@ -376,8 +372,9 @@ impl Session {
 
     /// Sends a data product (a motion segment, a sequence step).
     pub fn send_data(&mut self, wire: &mut dyn Wire, d: DataPacket) -> Result<(), String> {
+        let n = self.seqs.next()?;
         let now = wire.now_us();
-        let f = self.seal(now, Some(Body::Data(d)))?;
+        let f = self.seal_as(n, now, Some(Body::Data(d)))?;
         wire.send(&f);
         Ok(())
     }
@@ -386,7 +383,9 @@ impl Session {
     pub fn heartbeat(&mut self, wire: &mut dyn Wire) {
         let now = wire.now_us();
         if now.saturating_sub(self.last_sent_us) >= HEARTBEAT_US {
-            if let Ok(f) = self.seal(now, None) {
+            let Ok(n) = self.seqs.next() else { return };
+            let now = wire.now_us();
+            if let Ok(f) = self.seal_as(n, now, None) {
                 wire.send(&f);
             }
         }

@@ -349,6 +349,8 @@ impl ScriptReport {
     pub fn json(&self) -> Json {
         json!({
             "segments": self.segments.len(),
+            "first_sent_s": self.segments.first().map(|s| s.sent_s),
+            "first_arrives_s": self.segments.first().map(|s| s.arrives_s),
             "first_executes_s": self.segments.first().map(|s| s.seg.t_start_us as f64 * 1e-6),
             "last_ends_s": self.segments.last().map(|s| s.seg.end_us() as f64 * 1e-6),
             "stop_effective_s": self.stop_effective_s,

@@ -1,0 +1,116 @@
+//! The ground tool across processes over udpm, with `ground relay` between (1.0 s each
+//! way): the flight software (`flight --link`), the relay, and `ground cmd`, `ground seq`
+//! and `ground teleop` as separate processes. Commands exit with their response status
+//! (OK, VALIDATION_ERROR, EXECUTION_ERROR) and arrive when announced; a sequence stops at
+//! its failing step, named; teleop segments execute on board after the delay. Runs only
+//! inside a private network namespace (`scripts/netns.sh cargo test -p testbed --offline`).
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+mod common;
+
+use common::*;
+
+#[test]
+fn the_ground_tool_commands_sequences_and_teleoperates_through_the_relay() {
+    require_netns();
+    let ground = ground_bin();
+    let (dir, key) = fresh_key(&ground, "fsw-udpm-ground");
+    let g_url = "udpm://239.255.76.67:7743?ttl=0&recv_buf_size=2097152";
+    let f_url = "udpm://239.255.76.67:7744?ttl=0&recv_buf_size=2097152";
+    let scenario = testbed::run::scenario_dir().join("correction_14.toml");
+    let _flight = Kill(
+        Command::new(env!("CARGO_BIN_EXE_flight"))
+            .args(["--sim"])
+            .arg(&scenario)
+            .args(["--seconds", "60", "--link", f_url, "--key"])
+            .arg(&key)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let _relay = Kill(
+        Command::new(&ground)
+            .args([
+                "relay",
+                "--ground",
+                g_url,
+                "--flight",
+                f_url,
+                "--up-delay",
+                "1.0",
+                "--down-delay",
+                "1.0",
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let run = |args: &[&str]| {
+        let o = Command::new(&ground)
+            .args(["--link", g_url, "--key"])
+            .arg(&key)
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(!err.contains("panicked"), "{err}");
+        let out = String::from_utf8_lossy(&o.stdout).to_string();
+        let j: serde_json::Value = serde_json::from_str(out.lines().last().unwrap_or("null"))
+            .unwrap_or(serde_json::Value::Null);
+        (o.status.code(), j, err)
+    };
+    // OK: the round trip is the two delays; it was announced with its arrival time.
+    let (code, j, err) = run(&["cmd", "cmd_disp.NOOP", "--timeout", "8"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(j["status"], "OK");
+    assert!(
+        (j["round_trip_s"].as_f64().unwrap() - 2.0).abs() < 0.03,
+        "{j}"
+    );
+    // Measured from the downlink's time tags: the relay's delay plus how far the flight's
+    // clock (Unix time at its start plus its own time) lags the ground's.
+    let d = j["one_way_delay_s"].as_f64().unwrap();
+    assert!((0.98..1.3).contains(&d), "{j}");
+    assert!(err.contains("reaches the robot in"), "{err}");
+    // The flight's refusals, each with its exit code.
+    let (code, j, _) = run(&["cmd", "reg.VEL_MAX_DEG_S_PRM_SET", "1000", "--timeout", "8"]);
+    assert_eq!(
+        (code, j["status"].as_str()),
+        (Some(4), Some("VALIDATION_ERROR"))
+    );
+    let (code, j, _) = run(&["cmd", "seq.CANCEL", "--timeout", "8"]);
+    assert_eq!(
+        (code, j["status"].as_str()),
+        (Some(6), Some("EXECUTION_ERROR"))
+    );
+    // A sequence that stops at its failing step, named.
+    let seq = dir.join("bad.seq");
+    std::fs::write(
+        &seq,
+        "R0 cmd_disp.NOOP\nR0 reg.VEL_MAX_DEG_S_PRM_SET 1000\nR0 cmd_disp.NOOP\n",
+    )
+    .unwrap();
+    let (code, j, err) = run(&["seq", seq.to_str().unwrap()]);
+    assert_eq!(code, Some(1), "{err}");
+    assert_eq!(j["failing_step"]["line"], 2, "{j}");
+    assert_eq!(j["failing_step"]["command"], "reg.VEL_MAX_DEG_S_PRM_SET");
+    assert!(err.contains("VALIDATION_ERROR"), "{err}");
+    // Teleop: the stream starts on board at the first segment's time, after the delay.
+    let script = dir.join("moves.txt");
+    std::fs::write(&script, "move 0.005 0 1\nmove 0 0.005 1\n").unwrap();
+    let (code, j, err) = run(&["teleop", "--script", script.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let sent = j["first_sent_s"].as_f64().unwrap();
+    let exec = j["first_executes_s"].as_f64().unwrap();
+    let started = j["stream_started_s"]
+        .as_f64()
+        .expect("the stream did not start on board");
+    assert!(started >= sent + 1.0 - 0.03, "{j}");
+    assert!((started - exec).abs() < 0.01, "{j}");
+    assert_eq!(j["segments"], 2);
+}
