@@ -29,6 +29,9 @@ pub fn no_figures(_log: &Path, _dir: &Path) -> Vec<PathBuf> {
     Vec::new()
 }
 
+/// What [`SimWire`] calls every 100 ms of simulated time.
+pub type TickHook = Box<dyn FnMut(&FlightRun)>;
+
 /// The flight software on the simulator behind a delay line each way, as a [`Wire`] in
 /// simulated time: waiting steps the simulation.
 pub struct SimWire {
@@ -42,7 +45,7 @@ pub struct SimWire {
     inbox: Vec<Vec<u8>>,
     realtime: Option<(Instant, f64)>,
     /// Called every 100 ms of simulated time with the run (progress, sampling truth).
-    pub on_tick: Option<Box<dyn FnMut(&FlightRun)>>,
+    pub on_tick: Option<TickHook>,
     next_tick_us: u64,
 }
 
@@ -526,9 +529,7 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
         .iter()
         .filter(|c| c.response.is_some_and(|r| r.0 == kernel::CmdStatus::Ok))
         .count();
-    let mut rtts: Vec<f64> = s.history.iter().filter_map(|c| c.round_trip_s()).collect();
-    rtts.sort_by(f64::total_cmp);
-    let median = (!rtts.is_empty()).then(|| rtts[rtts.len() / 2]);
+    let median = s.round_trip_median_s();
     let summary = DemoSummary {
         sim_seconds: wire.run.time_s(),
         wall_seconds: wall.elapsed().as_secs_f64(),

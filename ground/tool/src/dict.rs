@@ -147,6 +147,7 @@ pub struct Dictionary {
     pub channels: HashMap<u32, ChannelDef>,
     /// Every channel, in the dictionary's (slot) order.
     pub channel_order: Vec<u32>,
+    channel_ids: HashMap<String, u32>,
 }
 
 impl Dictionary {
@@ -165,6 +166,7 @@ impl Dictionary {
             events: HashMap::new(),
             channels: HashMap::new(),
             channel_order: Vec::new(),
+            channel_ids: HashMap::new(),
         }
     }
 
@@ -220,6 +222,7 @@ impl Dictionary {
             let mut columns = Vec::new();
             flatten(&c["type"], &name, &mut columns);
             d.channel_order.push(i);
+            d.channel_ids.insert(name.clone(), i);
             d.channels.insert(
                 i,
                 ChannelDef {
@@ -257,10 +260,7 @@ impl Dictionary {
 
     /// The id of the channel called `name`.
     pub fn channel_id(&self, name: &str) -> Option<u32> {
-        self.channels
-            .iter()
-            .find(|(_, c)| c.name == name)
-            .map(|(i, _)| *i)
+        self.channel_ids.get(name).copied()
     }
 
     /// Up to `n` command names nearest `name` (edit distance, case-insensitive; a name

@@ -472,7 +472,7 @@ impl Session {
                         .map(|v| v.as_f64())
                         .collect();
                     let time_s = en.time.as_secs_f64();
-                    if self.dict.channel_name(en.id) == HASH_CHANNEL {
+                    if self.dict.channel_id(HASH_CHANNEL) == Some(en.id) {
                         let h = v.first().map_or(0, |x| *x as u32);
                         let first = self.flight_hash.is_none_or(|old| old != h);
                         self.flight_hash = Some(h);
@@ -497,6 +497,17 @@ impl Session {
     /// The latest value of channel `name` (on-board time s, scalars).
     pub fn value(&self, name: &str) -> Option<&(f64, Vec<f64>)> {
         self.dict.channel_id(name).and_then(|i| self.latest.get(&i))
+    }
+
+    /// The median round trip of the commands answered so far (s).
+    pub fn round_trip_median_s(&self) -> Option<f64> {
+        let mut r: Vec<f64> = self
+            .history
+            .iter()
+            .filter_map(SentCommand::round_trip_s)
+            .collect();
+        r.sort_by(f64::total_cmp);
+        r.get(r.len() / 2).copied()
     }
 
     /// Events named `name` received so far.
