@@ -47,6 +47,9 @@ pub struct SimWire {
     /// Called every 100 ms of simulated time with the run (progress, sampling truth).
     pub on_tick: Option<TickHook>,
     next_tick_us: u64,
+    /// Every downlink frame that reaches the ground is also published here (on
+    /// `FSW_DOWNLINK`): a monitor in another process watches the demo.
+    pub mirror: Option<lcm::Publisher>,
 }
 
 impl std::fmt::Debug for SimWire {
@@ -84,6 +87,7 @@ impl SimWire {
             realtime: None,
             on_tick: None,
             next_tick_us: 0,
+            mirror: None,
         })
     }
 
@@ -108,8 +112,13 @@ impl SimWire {
         while let Ok(Some(m)) = self.bus.recv_timeout(Some(Duration::ZERO)) {
             self.downl.push(now, &m.data);
         }
-        let inbox = &mut self.inbox;
-        self.downl.pop_due(now, &mut |b| inbox.push(b.to_vec()));
+        let (inbox, mirror) = (&mut self.inbox, &mut self.mirror);
+        self.downl.pop_due(now, &mut |b| {
+            if let Some(m) = mirror.as_mut() {
+                let _ = m.publish(crate::transport::DOWNLINK, b);
+            }
+            inbox.push(b.to_vec());
+        });
         let us = (self.run.time_s() * 1e6).round() as u64;
         if us >= self.next_tick_us {
             self.next_tick_us = us + 100_000;
@@ -170,6 +179,10 @@ pub struct DemoOptions {
     pub dictionary: Option<Dictionary>,
     /// Go on when the flight's dictionary differs from it.
     pub force: bool,
+    /// Publish the downlink as it reaches the ground on this LCM bus too (a monitor in
+    /// another process, with the demo's key `OUT/demo-link.key`, watches it; with
+    /// `realtime` its frames are fresh).
+    pub mirror: Option<String>,
 }
 
 /// Why the demo did not run.
@@ -210,6 +223,7 @@ impl DemoOptions {
             figures: no_figures,
             dictionary: None,
             force: false,
+            mirror: None,
         }
     }
 }
@@ -390,6 +404,10 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
     )?;
     if o.realtime {
         wire.set_realtime();
+    }
+    if let Some(url) = &o.mirror {
+        let bus = lcm::Lcm::new(url).map_err(|e| format!("{url}: {e}"))?;
+        wire.mirror = Some(bus.publisher().map_err(|e| e.to_string())?);
     }
     if o.verbose {
         use std::io::IsTerminal;

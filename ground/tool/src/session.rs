@@ -241,6 +241,11 @@ impl Session {
         }
     }
 
+    /// The link key.
+    pub fn key(&self) -> &LinkKey {
+        &self.key
+    }
+
     /// Records every frame sent and received from now on in the LCM event log `path`
     /// (channels [`UPLINK`] and [`DOWNLINK`], times on the ground clock).
     pub fn record(&mut self, path: &Path) -> Result<(), String> {

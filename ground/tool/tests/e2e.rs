@@ -423,3 +423,24 @@ fn the_shortened_demo_corrects_the_misalignment_commanded_from_the_ground() {
         assert!(j.get(k).is_some(), "{k} missing: {j}");
     }
 }
+
+#[test]
+fn the_demo_wire_mirrors_the_downlink_for_a_monitor_elsewhere() {
+    let (mut w, mut s) = setup("mirror");
+    let mut bus = lcm::Lcm::new("memq://").unwrap();
+    bus.subscribe("FSW_DOWNLINK").unwrap();
+    w.mirror = Some(bus.publisher().unwrap());
+    assert!(s.await_link(&mut w, 10.0));
+    for _ in 0..100 {
+        s.pump(&mut w, std::time::Duration::from_millis(10));
+    }
+    // Every frame the ground took went to the mirror too, and opens there with the key.
+    let mut rx = ground::client::DownlinkReceiver::new(s.key().clone(), 1e9);
+    let mut n = 0;
+    while let Ok(Some(m)) = bus.recv_timeout(Some(std::time::Duration::ZERO)) {
+        assert!(rx.open(&m.data, w.now_us()).is_ok());
+        n += 1;
+    }
+    assert!(n > 10);
+    assert_eq!(n, s.stats.frames_down);
+}

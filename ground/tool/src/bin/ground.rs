@@ -3,7 +3,7 @@
 //! ```text
 //! ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH]
 //!        [--delay S] [--force] SUBCOMMAND
-//!   demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet]
+//!   demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet] [--mirror URL]
 //!   cmd NAME [ARG ...] [--at T] [--timeout S]
 //!   seq FILE [--check]
 //!   teleop --script FILE [--timeout S]
@@ -45,7 +45,7 @@ use std::time::{Duration, Instant};
 fn usage() -> ! {
     eprintln!(
         "usage: ground [--link URL] [--key FILE] [--dictionary FILE] [--uplink CH] [--downlink CH] [--delay S] [--force] SUBCOMMAND\n\
-         \x20 demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet]\n\
+         \x20 demo [--seconds S] [--delay S] [--realtime] [--out DIR] [--quiet] [--mirror URL]\n\
          \x20 cmd NAME [ARG ...] [--at T] [--timeout S]\n\
          \x20 seq FILE [--check]\n\
          \x20 teleop --script FILE [--timeout S]\n\
@@ -264,6 +264,7 @@ fn demo(args: &[String], g: &Globals) {
         o.out = PathBuf::from(d);
     }
     o.dictionary = g.dictionary.as_ref().map(|_| g.dict());
+    o.mirror = opt(&opts, "--mirror").cloned();
     o.force = g.force;
     match ground::demo::run(&o) {
         Ok(s) => {
