@@ -1,8 +1,9 @@
 //! The ground tool across processes over udpm, with `ground relay` between (1.0 s each
-//! way): the flight software (`flight --link`), the relay, and `ground cmd`, `ground seq`
-//! and `ground teleop` as separate processes. Commands exit with their response status
-//! (OK, VALIDATION_ERROR, EXECUTION_ERROR) and arrive when announced; a sequence stops at
-//! its failing step, named; teleop segments execute on board after the delay. Runs only
+//! way): the flight software (`flight --link`), the relay, and `ground cmd`, `ground seq`,
+//! `ground teleop` and `ground log` as separate processes. Commands exit with their
+//! response status (OK, VALIDATION_ERROR, EXECUTION_ERROR) and arrive when announced; the
+//! recorded log exports the commands with their responses and the telemetry; a sequence
+//! stops at its failing step, named; teleop segments execute on board after the delay. Runs only
 //! inside a private network namespace (`scripts/netns.sh cargo test -p testbed --offline`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -50,6 +51,15 @@ fn the_ground_tool_commands_sequences_and_teleoperates_through_the_relay() {
             .unwrap(),
     );
     std::thread::sleep(Duration::from_millis(1500));
+    // The link's traffic on the ground's bus, recorded while the first commands go.
+    let log = dir.join("link.lcmlog");
+    let mut recorder = Command::new(&ground)
+        .args(["--link", g_url, "log", "record"])
+        .arg(&log)
+        .args(["--seconds", "9"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
     let run = |args: &[&str]| {
         let o = Command::new(&ground)
             .args(["--link", g_url, "--key"])
@@ -88,6 +98,28 @@ fn the_ground_tool_commands_sequences_and_teleoperates_through_the_relay() {
         (code, j["status"].as_str()),
         (Some(6), Some("EXECUTION_ERROR"))
     );
+    // The recording: a standard LCM log whose CSV export has the commands with their
+    // responses and the telemetry by channel.
+    assert!(recorder.wait().unwrap().success());
+    let csv = dir.join("csv");
+    let (code, j, err) = run(&[
+        "log",
+        "export-csv",
+        log.to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(j["rows"].as_u64().unwrap() > 10, "{j}");
+    assert_eq!(j["rejected"], 0, "{j}");
+    let cmds = std::fs::read_to_string(csv.join("commands.csv")).unwrap();
+    assert!(
+        cmds.contains("cmd_disp.NOOP,") && cmds.contains(",OK,"),
+        "{cmds}"
+    );
+    assert!(cmds.contains("VALIDATION_ERROR"), "{cmds}");
+    let tlm = std::fs::read_to_string(csv.join("telemetry.csv")).unwrap();
+    assert!(tlm.starts_with("t_s,") && tlm.contains("downlink.DICTIONARY_HASH"));
     // A sequence that stops at its failing step, named.
     let seq = dir.join("bad.seq");
     std::fs::write(
