@@ -302,3 +302,26 @@ fn a_group_rate_limit_decimates_its_packing_cycles_and_counts_them() {
     let out = drain(&mut h);
     assert_eq!(out, vec![Packet::decode(&f).unwrap()]);
 }
+
+#[test]
+fn the_dictionary_hash_goes_down_once_a_second() {
+    let mut h = Harness::new(
+        SecureDownlink::new(DownlinkConfig {
+            key: key(),
+            first_seq: 1,
+            utc_offset_us: T0,
+            groups: TlmGroups::default(),
+        })
+        .with_dictionary_hash(0xABCD_1234),
+    );
+    h.load_defaults();
+    // 3 s at 10 Hz: written at 0, 1 and 2 s.
+    for _ in 0..30 {
+        h.schedule();
+        h.advance_us(100_000);
+    }
+    assert_eq!(
+        h.tlm_history(DownlinkTlm::DictionaryHash),
+        vec![0xABCD_1234u32; 3]
+    );
+}

@@ -83,6 +83,20 @@ fn a_corrupt_log_is_a_message_and_a_non_zero_exit() {
     );
     let o = ground(&["log", "play", log.to_str().unwrap(), "--speed", "100"]);
     check(&o, 1, &["not a valid LCM event log"]);
+    // A good one plays: every event, at the recorded pace times the speed.
+    let mut w = lcm::eventlog::LogWriter::new(Vec::new());
+    for k in 0..3i64 {
+        w.write_event(1_000_000 + k * 500_000, "FSW_DOWNLINK", &[k as u8; 60])
+            .unwrap();
+    }
+    let good = d.join("good.lcmlog");
+    std::fs::write(&good, w.into_inner().unwrap()).unwrap();
+    let t0 = std::time::Instant::now();
+    let o = ground(&["log", "play", good.to_str().unwrap(), "--speed", "2"]);
+    check(&o, 0, &[]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["events"], 3);
+    assert!(t0.elapsed().as_secs_f64() >= 0.5, "1 s of log at speed 2");
 }
 
 #[test]
