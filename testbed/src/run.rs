@@ -59,6 +59,9 @@ pub struct Options {
     pub prelude: String,
     /// The F Prime GDS to connect to (`HOST:PORT`, `flight --gds`), beside the other link.
     pub gds: Option<String>,
+    /// Load the scenario's start-up sequence on board and run it at start (`seq.RUN` at
+    /// time 0); off: nothing is loaded and the ground uplinks it (`ground demo`).
+    pub startup_on_board: bool,
 }
 
 /// The ground link of a run over LCM (`flight --link URL [--key FILE]`).
@@ -118,6 +121,7 @@ impl Options {
             link: None,
             prelude: String::new(),
             gds: None,
+            startup_on_board: true,
         }
     }
 }
@@ -418,7 +422,11 @@ impl FlightRun {
         let feeder_link = link.clone();
         let config = FlightConfig {
             tip_m: sc.sensor.tip_m,
-            startup_sequence: startup_sequence(&sc, &options),
+            startup_sequence: if options.startup_on_board {
+                startup_sequence(&sc, &options)
+            } else {
+                String::new()
+            },
             link,
             ..FlightConfig::new(hw, model, scaling, tool)
         };
@@ -431,16 +439,18 @@ impl FlightRun {
             None => None,
         };
         topo.start();
-        let run_op = topo.seq.base
-            + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
-        topo.command(
-            1,
-            CommandPacket {
-                opcode: run_op,
-                seq: 1,
-                args: heapless::Vec::new(),
-            },
-        );
+        if options.startup_on_board {
+            let run_op = topo.seq.base
+                + kernel::CommandSet::local(&kernel::svc::sequencer::SequencerCmd::Run {});
+            topo.command(
+                1,
+                CommandPacket {
+                    opcode: run_op,
+                    seq: 1,
+                    args: heapless::Vec::new(),
+                },
+            );
+        }
         let seconds = options.seconds.unwrap_or(sc.run.duration_s).max(0.0);
         let end_us = (seconds * 1e6).round() as u64;
         let csv = match &options.telemetry_csv {
