@@ -32,6 +32,7 @@ fn cycle(c: &mut Criterion) {
         omega: Vector3::new(0.0, 0.0, 0.0),
         alpha_e: 0.1,
         valid: true,
+        ..Correction::default()
     };
     let mut slot: Slot<HybridController> = Slot::new(HybridController::new(model), 0x4000);
     let mut bus = Bus::new();

@@ -40,14 +40,62 @@ kernel::ports! {
     }
 }
 
-/// The force law's gains, from the parameters.
-fn gains(p: &ControllerParams) -> ForceGains {
+/// The force law's gains, from the parameters, with the speed limit along `z_c` for a cut
+/// at `vx` (m/s along `x_c`): the force loop's own authority plus what the steepest slope it
+/// must follow needs at that speed.
+fn gains(p: &ControllerParams, vx: f64) -> ForceGains {
     ForceGains {
         kp: p.force_kp,
         ki: p.force_ki,
         integral_limit: p.integral_limit,
-        max_speed: p.max_normal_speed,
+        max_speed: normal_speed_limit(p, vx),
         ff_stiffness: p.ff_stiffness,
+    }
+}
+
+/// The speed limit of the force loop along `z_c` (m/s) while cutting at `vx`:
+/// `MAX_NORMAL_SPEED + |vx| tan(MAX_SURFACE_SLOPE_DEG)`.
+pub fn normal_speed_limit(p: &ControllerParams, vx: f64) -> f64 {
+    p.max_normal_speed + vx.abs() * max_slope(p)
+}
+
+/// tan of the steepest slope to follow.
+fn max_slope(p: &ControllerParams) -> f64 {
+    p.max_surface_slope_deg.clamp(0.0, 60.0).to_radians().tan()
+}
+
+/// The slope of the contact path along `x_c` as the controller itself measured it: the
+/// commanded motion along `z_c` against the motion along `x_c` while in contact, averaged
+/// over a distance (an exponential window of `length` metres of travel). Positive when the
+/// surface falls away along `+x_c` (`v_z = -slope * v_x` follows it). Bounded work, no
+/// allocation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PathSlope {
+    /// Sum of `-dz sign(dx)` over the window (m).
+    sz: f64,
+    /// Sum of `|dx|` over the window (m).
+    sx: f64,
+}
+
+impl PathSlope {
+    /// Forgets everything.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Adds one cycle's motion (`dx` along `x_c`, `dz` along `z_c`, m).
+    pub fn add(&mut self, dx: f64, dz: f64, length: f64) {
+        if !(dx.is_finite() && dz.is_finite()) || length <= 0.0 {
+            return;
+        }
+        let keep = (1.0 - dx.abs() / length).clamp(0.0, 1.0);
+        self.sz = self.sz * keep - dz * dx.signum();
+        self.sx = self.sx * keep + dx.abs();
+    }
+
+    /// The slope, once half a window of travel was seen.
+    pub fn slope(&self, length: f64) -> Option<f64> {
+        (self.sx >= 0.5 * length && self.sx > 0.0).then(|| self.sz / self.sx)
     }
 }
 
@@ -159,6 +207,8 @@ struct CycleTlm {
     v: [f64; 3],
     w: [f64; 3],
     corr: [f64; 2],
+    slope: f64,
+    slope_source: u8,
     fd: f64,
     integral_term: f64,
     lateral: f64,
@@ -198,6 +248,9 @@ pub struct HybridController {
     retract_dist: f64,
     jog: Option<Jog>,
     low_force_s: f64,
+    reacquiring: bool,
+    contact_losses: u32,
+    path_slope: PathSlope,
     stiffness: StiffnessProbe,
     stiff_samples: u32,
     friction_s: f64,
@@ -270,6 +323,9 @@ impl HybridController {
             retract_dist: 0.0,
             jog: None,
             low_force_s: 0.0,
+            reacquiring: false,
+            contact_losses: 0,
+            path_slope: PathSlope::default(),
             stiffness: StiffnessProbe::new(),
             stiff_samples: 0,
             friction_s: 0.0,
@@ -317,6 +373,11 @@ impl HybridController {
         self.cut_distance
     }
 
+    /// Contact losses while cutting so far (each re-acquired by approaching again).
+    pub fn contact_losses(&self) -> u32 {
+        self.contact_losses
+    }
+
     /// The desired normal force now (N).
     pub fn desired_force(&self, t_s: f64) -> f64 {
         self.profile.at(t_s).0
@@ -347,7 +408,10 @@ impl HybridController {
     /// Input port: the registration's correction (stored; a non-finite one is replaced by
     /// "no correction" with an event).
     pub fn on_correction(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, v: &Correction) {
-        if all_finite(v.omega.as_slice()) && v.alpha_e.is_finite() {
+        if all_finite(v.omega.as_slice())
+            && v.alpha_e.is_finite()
+            && all_finite(v.normal_base.as_slice())
+        {
             self.corr = *v;
         } else {
             self.corr = Correction::default();
@@ -391,8 +455,13 @@ impl HybridController {
             }
             Mode::Cutting => {
                 self.force.reset();
-                self.cut_distance = 0.0;
-                self.line_p0 = self.p_cmd;
+                // Re-acquired after a loss: the same cut goes on (its distance and line).
+                if !self.reacquiring {
+                    self.cut_distance = 0.0;
+                    self.line_p0 = self.p_cmd;
+                    self.path_slope.reset();
+                }
+                self.reacquiring = false;
                 self.low_force_s = 0.0;
                 self.friction_s = 0.0;
                 self.stall_s = 0.0;
@@ -402,6 +471,9 @@ impl HybridController {
                 self.retract_dist = 0.0;
             }
             Mode::Fault => self.qd_target = [0.0; N_JOINTS],
+        }
+        if !matches!(to, Mode::Approach | Mode::Cutting) {
+            self.reacquiring = false;
         }
         ctx.tlm(ControllerTlm::Mode(to as u8));
     }
@@ -511,7 +583,11 @@ impl HybridController {
                     force_n: fn_,
                     duration_s: self.low_force_s,
                 });
-                self.set_mode(ctx, Mode::Hold, Cause::ContactLost);
+                self.contact_losses = self.contact_losses.saturating_add(1);
+                // Approach again (bounded speed, ending at the contact threshold; the force
+                // limit holds throughout), then cut on.
+                self.set_mode(ctx, Mode::Approach, Cause::ContactLost);
+                self.reacquiring = true;
             }
         }
     }
@@ -526,6 +602,25 @@ impl HybridController {
             0.0
         };
         v.clamp(-self.p.max_cut_speed, self.p.max_cut_speed)
+    }
+
+    /// The surface slope along `x_c` (tan, positive falling away along `+x_c`) and its source
+    /// (0 none, 1 the measured contact path, 2 registration's plate normal), clamped to
+    /// MAX_SURFACE_SLOPE_DEG.
+    fn surface_slope(&self) -> (f64, u8) {
+        let m = max_slope(&self.p);
+        if self.corr.normal_valid {
+            let r = self.r_mat();
+            let n = &self.corr.normal_base;
+            let (nx, nz) = (n.dot(&r.column(0)), n.dot(&r.column(2)));
+            if nz > 0.1 {
+                return ((nx / nz).clamp(-m, m), 2);
+            }
+        }
+        match self.path_slope.slope(self.p.slope_length) {
+            Some(s) => (s.clamp(-m, m), 1),
+            None => (0.0, 0),
+        }
     }
 
     /// The twist of this cycle in the cutter frame `(v, w)` for the current mode.
@@ -575,8 +670,13 @@ impl HybridController {
                     self.set_mode(ctx, Mode::Hold, Cause::ApproachFailed);
                     return (v, w);
                 }
-                v.z = -p.approach_speed;
-                self.approach_dist += p.approach_speed * PERIOD_S;
+                let speed = if self.reacquiring {
+                    p.reacquire_speed
+                } else {
+                    p.approach_speed
+                };
+                v.z = -speed;
+                self.approach_dist += speed * PERIOD_S;
             }
             Mode::Retract => {
                 if self.retract_dist >= self.retract_goal - 1e-12 {
@@ -599,10 +699,22 @@ impl HybridController {
                     return (v, w);
                 }
                 let (fd, fd_rate) = self.profile.at(ctx.now().as_secs_f64());
-                let st = self.force.step(&gains(&p), fd - fn_, fd_rate, PERIOD_S);
-                self.tlm.integral_term = st.integral_term;
-                v.z = st.vz;
                 v.x = self.commanded_vx();
+                let st = self.force.step(&gains(&p, v.x), fd - fn_, fd_rate, PERIOD_S);
+                self.tlm.integral_term = st.integral_term;
+                // The surface's slope fed forward: the force loop corrects what is left.
+                let (slope, source) = self.surface_slope();
+                let ff = if p.slope_feed_forward {
+                    -slope * v.x
+                } else {
+                    0.0
+                };
+                self.tlm.slope = slope;
+                self.tlm.slope_source = source;
+                v.z = st.vz + ff;
+                if w_ok && fn_ > p.contact_threshold {
+                    self.path_slope.add(v.x * PERIOD_S, v.z * PERIOD_S, p.slope_length);
+                }
                 let vy_op = if self.motion.active {
                     self.motion.vy.clamp(-p.max_cut_speed, p.max_cut_speed)
                 } else {
@@ -724,6 +836,9 @@ impl HybridController {
         ctx.tlm(ControllerTlm::IkError(t.ik_err));
         ctx.tlm(ControllerTlm::CorrectionEnabled(self.correction_enabled));
         ctx.tlm(ControllerTlm::Clamps(self.clamps));
+        ctx.tlm(ControllerTlm::ContactLosses(self.contact_losses));
+        ctx.tlm(ControllerTlm::SurfaceSlope(t.slope));
+        ctx.tlm(ControllerTlm::SlopeSource(t.slope_source));
     }
 
     fn ready(&self) -> bool {
@@ -857,6 +972,7 @@ impl Component for HybridController {
                 } else {
                     self.cut_speed = speed_m_s;
                     self.cut_length = length_m;
+                    self.reacquiring = false;
                     self.comfort = self.arm.q;
                     self.set_mode(ctx, Mode::Approach, Cause::Command);
                     Done

@@ -9,7 +9,8 @@ pub enum Mode {
     Idle = 0,
     /// Holds the commanded pose (jogs run here).
     Hold = 1,
-    /// Moves along `-z_c` slowly until the normal force passes the contact threshold.
+    /// Moves along `-z_c` slowly until the normal force passes the contact threshold (at the
+    /// start of a cut, and again to re-acquire contact lost while cutting).
     Approach = 2,
     /// Hybrid control: force along `z_c`, motion along `x_c`, fixture on `y_c`.
     Cutting = 3,
@@ -129,8 +130,9 @@ kernel::events! {
         ModeChanged = 0x00 { from: u8, to: u8, cause: u8 } ActivityHi "mode {} -> {} (cause {})",
         /// The normal force passed its limit: stop and retract.
         ForceLimit = 0x01 { force_n: f64, limit_n: f64 } WarningHi "normal force {} N over the limit {} N: retracting",
-        /// Contact was lost while cutting: hold.
-        ContactLost = 0x02 { force_n: f64, duration_s: f64 } WarningLo "contact lost (normal force {} N for {} s): holding",
+        /// Contact was lost while cutting: approach again (at REACQUIRE_SPEED, ending at the
+        /// contact threshold), then cut on from where the cut was.
+        ContactLost = 0x02 { force_n: f64, duration_s: f64 } WarningHi "contact lost (normal force {} N for {} s): re-acquiring",
         /// Dig-in seen in the measurements (source 1: friction model, 2: stall): retract.
         DigIn = 0x03 { source: u8, tangential_n: f64, normal_n: f64 } WarningHi "dig-in (source {}, tangential {} N, normal {} N): retracting",
         /// The arm state is invalid or not finite.
@@ -215,6 +217,13 @@ kernel::telemetry! {
         CorrectionEnabled = 0x17: bool [on_change],
         /// Targets clamped inside the joint-limit margin (count).
         Clamps = 0x18: u32 [on_change],
+        /// Contact losses while cutting (each re-acquired by approaching again).
+        ContactLosses = 0x19: u32 [on_change],
+        /// The surface slope along x_c fed forward into the motion along z_c (tan of the
+        /// angle; positive: the surface falls away along +x_c).
+        SurfaceSlope = 0x1A: f64,
+        /// Where the slope came from: 0 none, 1 the measured contact path, 2 registration.
+        SlopeSource = 0x1B: u8 [on_change],
     }
 }
 
@@ -304,5 +313,21 @@ kernel::params! {
         /// Rms force error over the last 200 ms above which, with the contact stiff
         /// (DIG_IN_STIFFNESS), the force loop is bouncing on the plate.
         DigInRing = 0x26: f64 = 1.2, range(0.05, 50.0) in "N",
+        /// The steepest surface slope along x_c the force loop must follow (deg). The force
+        /// loop's speed limit along z_c is MAX_NORMAL_SPEED + |v_x| tan(this): at the
+        /// operator's 4.2 cm/s on a plate tilted by the paper's largest 20 deg the surface
+        /// moves 1.5 cm/s along z_c; 25 deg leaves 5 deg for the tilt the correction and the
+        /// operator add (2 cm/s at 4.2 cm/s).
+        MaxSurfaceSlopeDeg = 0x27: f64 = 25.0, range(0.0, 60.0) in "deg",
+        /// Approach speed along -z_c when contact was lost while cutting (re-acquiring). The
+        /// force stays bounded: the approach ends at CONTACT_THRESHOLD and the force limit
+        /// holds throughout; 5 mm/s closes a gap of a few millimetres in about a second.
+        ReacquireSpeed = 0x28: f64 = 0.005, range(0.0001, 0.05) in "m/s",
+        /// Distance constant of the measured slope of the contact path (the slope used
+        /// until registration knows it): long enough to average the force loop's ripple, short
+        /// against a cut of 10 cm.
+        SlopeLength = 0x29: f64 = 0.01, range(0.0005, 1.0) in "m",
+        /// Feed the surface slope forward into the motion along z_c.
+        SlopeFeedForward = 0x2A: bool = true, range(false, true),
     }
 }

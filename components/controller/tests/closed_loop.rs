@@ -151,6 +151,7 @@ fn a_correction_about_y_c_turns_the_cutter_onto_the_plate() {
             omega: Vector3::new(0.0, v.to_radians(), 0.0),
             alpha_e: a.to_radians(),
             valid: t >= 3.0,
+            ..Correction::default()
         })
     };
     let r = run_with(&sc, 25.0, 3.0, 0.01, None, no_motion, &[], &oracle);

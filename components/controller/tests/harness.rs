@@ -307,6 +307,7 @@ fn a_correction_rate_rotates_the_commanded_orientation_about_y_c_at_that_rate() 
         omega: Vector3::new(0.0, 0.01, 0.0),
         alpha_e: 0.1,
         valid: true,
+        ..Correction::default()
     };
     r.run(1000);
     let rot = r.tip_rotated();
@@ -524,6 +525,7 @@ fn nan_motion_or_correction_is_ignored_with_an_event() {
         omega: Vector3::new(0.0, f64::NAN, 0.0),
         alpha_e: 0.0,
         valid: true,
+        ..Correction::default()
     };
     r.run(100);
     assert_eq!(r.mode(), Mode::Cutting);

@@ -5,8 +5,11 @@
 //! correction are telemetry; estimation starting, compensation turning on or off and
 //! correction starting or ending are events.
 
-use crate::estimator::{Compensation, Estimate, Estimator, Observability, Sample, Update};
+use crate::estimator::{
+    Compensation, Estimate, Estimator, Observability, Sample, Update, correction_velocity,
+};
 use crate::params::{Method, ParamError, Params};
+use crate::plate::{PlateConfig, PlateFit, PlateView};
 use kernel::component::{CmdReply, CmdToken, Ctx, PortNum};
 use kernel::{CmdStatus, Component, ComponentKind, Vec3};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
@@ -39,6 +42,9 @@ kernel::events! {
         SamplesRejected = 0x06 { total: u32 } WarningLo "{} samples rejected so far" throttle 10,
         /// The window was reset by command.
         WasReset = 0x07 {} ActivityHi "window reset",
+        /// An axis of the plate-frame estimate became observable (axis 1: about y_c, 2:
+        /// about x_c, 3: both).
+        PlateObservable = 0x08 { axes: u8, alpha_deg: f64, beta_deg: f64 } ActivityHi "plate-frame estimate observable (axes {}): alpha {} deg, beta {} deg",
     }
 }
 
@@ -69,6 +75,18 @@ kernel::telemetry! {
         Estimates = 0x0c: u32,
         /// Samples rejected.
         Rejected = 0x0d: u32 [on_change],
+        /// The plate-frame estimate's misalignment about the current y_c.
+        PlateAlphaDeg = 0x0e: f64 in "deg",
+        /// The plate-frame estimate's misalignment about the current x_c.
+        PlateBetaDeg = 0x0f: f64 in "deg",
+        /// 1-sigma of PLATE_ALPHA_DEG.
+        PlateAlphaSigmaDeg = 0x10: f64 in "deg",
+        /// 1-sigma of PLATE_BETA_DEG.
+        PlateBetaSigmaDeg = 0x11: f64 in "deg",
+        /// Observable axes of the plate-frame estimate (bit 0: about y_c, bit 1: about x_c).
+        PlateObservability = 0x12: u8 [on_change],
+        /// The plate-frame estimate's normal in the base frame.
+        PlateNormal = 0x13: Vec3,
     }
 }
 
@@ -93,6 +111,10 @@ kernel::params! {
         Compensation = 0x07: bool = true, range(false, true),
         /// O(1) incremental PCA instead of the SVD of the window.
         Incremental = 0x08: bool = true, range(false, true),
+        /// Correct from the plate-frame estimate (every point since start, both axes, kept
+        /// across corners) instead of the window's alone (false: the paper's correction, about
+        /// y_c from the window, and about x_c while the window sees the full normal).
+        PlateFrame = 0x20: bool = true, range(false, true),
     }
 }
 
@@ -125,6 +147,10 @@ pub struct RegistrationComponent {
     correcting: bool,
     full: bool,
     reported_rejects: u64,
+    plate: PlateFit,
+    plate_frame: bool,
+    plate_view: Option<PlateView>,
+    plate_axes: u8,
 }
 
 impl RegistrationComponent {
@@ -149,12 +175,31 @@ impl RegistrationComponent {
             correcting: false,
             full: false,
             reported_rejects: 0,
+            plate: PlateFit::new(PlateConfig {
+                f_nom_n: params.f_nom_n,
+                model_error_m: params.model_error_m,
+                max_sigma_deg: params.observe_max_sigma_deg,
+                ..PlateConfig::default()
+            }),
+            plate_frame: true,
+            plate_view: None,
+            plate_axes: 0,
         })
     }
 
     /// The latest estimate.
     pub fn last_estimate(&self) -> Option<&Estimate> {
         self.last.as_ref()
+    }
+
+    /// The plate-frame estimate seen from the current cutter axes (updated every cycle).
+    pub fn plate_view(&self) -> Option<&PlateView> {
+        self.plate_view.as_ref()
+    }
+
+    /// The plate-frame fit.
+    pub fn plate(&self) -> &PlateFit {
+        &self.plate
     }
 
     /// The estimator (its counters and parameters).
@@ -248,8 +293,82 @@ impl RegistrationComponent {
             RegParam::Incremental(v) => {
                 q.method = if v { Method::Incremental } else { Method::Svd }
             }
+            RegParam::PlateFrame(_) => {}
         }
         q
+    }
+}
+
+/// The columns of a rotation matrix (the cutter's axes in the base frame).
+fn axes_of(r: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
+    let c = |i: usize| {
+        let v = r.column(i);
+        [v.x, v.y, v.z]
+    };
+    [c(0), c(1), c(2)]
+}
+
+impl RegistrationComponent {
+    /// The plate-frame estimate seen from the current cutter axes: telemetry and the
+    /// observability event.
+    fn update_plate(&mut self, ctx: &mut Ctx<'_, Self>) {
+        self.plate_view = self.plate.view(&axes_of(&self.arm.tip_r));
+        let Some(v) = self.plate_view else {
+            return;
+        };
+        let axes = u8::from(v.alpha_observable) | (u8::from(v.beta_observable) << 1);
+        let (a, b) = (v.alpha_rad.to_degrees(), v.beta_rad.to_degrees());
+        if axes & !self.plate_axes != 0 {
+            ctx.event(RegEvent::PlateObservable {
+                axes,
+                alpha_deg: a,
+                beta_deg: b,
+            });
+        }
+        self.plate_axes |= axes;
+        ctx.tlm(RegTlm::PlateAlphaDeg(a));
+        ctx.tlm(RegTlm::PlateBetaDeg(b));
+        // An axis not determined at all has an infinite sigma: shown as 90 deg.
+        ctx.tlm(RegTlm::PlateAlphaSigmaDeg(
+            v.alpha_sigma_rad.to_degrees().min(90.0),
+        ));
+        ctx.tlm(RegTlm::PlateBetaSigmaDeg(
+            v.beta_sigma_rad.to_degrees().min(90.0),
+        ));
+        ctx.tlm(RegTlm::PlateObservability(axes));
+        let n = v.normal_base;
+        ctx.tlm(RegTlm::PlateNormal(Vec3::new(n[0], n[1], n[2])));
+    }
+
+    /// The correction from the plate-frame estimate: Algorithm 2 on each axis that is
+    /// observable (the window's alpha_e about y_c until the plate knows it). None until
+    /// either exists.
+    fn plate_correction(&self) -> Option<Correction> {
+        let p = self.est.params();
+        let v = self.plate_view?;
+        let last = self.last.as_ref();
+        let (alpha, corr_y, n, n_ok) = if v.alpha_observable {
+            let a = v.alpha_rad;
+            (a, correction_velocity(a.to_degrees(), p), v.normal_base, true)
+        } else if let Some(e) = last {
+            (e.alpha_e_rad, e.corr_y_deg_s, e.normal_base, true)
+        } else if v.beta_observable {
+            (v.alpha_rad, 0.0, v.normal_base, false)
+        } else {
+            return None;
+        };
+        let corr_x = if v.beta_observable {
+            correction_velocity(v.beta_rad.to_degrees(), p)
+        } else {
+            0.0
+        };
+        Some(Correction {
+            omega: Vector3::new(corr_x.to_radians(), corr_y.to_radians(), 0.0),
+            alpha_e: alpha,
+            valid: true,
+            normal_base: Vector3::new(n[0], n[1], n[2]),
+            normal_valid: n_ok,
+        })
     }
 }
 
@@ -276,22 +395,42 @@ impl Component for RegistrationComponent {
                 fz_n: self.wrench.f.z,
                 q_cutter_to_base: quaternion(&self.arm.tip_r),
             };
-            match self.est.push(sample) {
+            let accepted = match self.est.push(sample) {
                 Update::Estimate(e) => {
                     self.report(ctx, &e);
                     self.last = Some(e);
+                    true
                 }
-                Update::NoEstimate(_) => self.last = None,
-                Update::NotSampled { .. } | Update::Rejected(_) => {}
+                Update::NoEstimate(_) => {
+                    self.last = None;
+                    true
+                }
+                Update::NotSampled { .. } | Update::Rejected(_) => false,
+            };
+            if accepted {
+                // Every sampled point refines the plate (Algorithm 1's spacing: one per l_min
+                // of travel, so the fit weighs the path evenly).
+                self.plate.add(sample.p_base, sample.fz_n, &axes_of(&self.arm.tip_r));
             }
+        }
+        if self.arm.valid {
+            self.update_plate(ctx);
         }
         if let Some(e) = &self.last {
             let w = e.correction_rad_s();
+            let n = e.normal_base;
             corr = Correction {
                 omega: Vector3::new(w[0], w[1], w[2]),
                 alpha_e: e.alpha_e_rad,
                 valid: true,
+                normal_base: Vector3::new(n[0], n[1], n[2]),
+                normal_valid: true,
             };
+        }
+        if self.plate_frame {
+            if let Some(c) = self.plate_correction() {
+                corr = c;
+            }
         }
         ctx.send(RegOut::Correction(0, corr));
         let c = self.est.counters();
@@ -316,6 +455,9 @@ impl Component for RegistrationComponent {
         match cmd {
             RegCmd::Reset {} => {
                 self.est.reset();
+                self.plate.reset();
+                self.plate_view = None;
+                self.plate_axes = 0;
                 self.last = None;
                 self.started = false;
                 ctx.event(RegEvent::WasReset {});
@@ -325,6 +467,10 @@ impl Component for RegistrationComponent {
     }
 
     fn set_param(&mut self, _ctx: &mut Ctx<'_, Self>, p: RegParam) -> Result<(), CmdStatus> {
+        if let RegParam::PlateFrame(v) = p {
+            self.plate_frame = v;
+            return Ok(());
+        }
         let q = self.params_with(p);
         self.est
             .set_params(q)

@@ -6,6 +6,9 @@
 //!   bounded one-sided Jacobi SVD ([`Method::Svd`], the paper exactly) or by running sums and a
 //!   bounded 3x3 Jacobi eigen solver ([`Method::Incremental`], O(1) per sample), alpha_e, the full
 //!   plate normal once the window is not collinear, an uncertainty, and Algorithm 2.
+//! - [`PlateFit`]: the plate in the world (base) frame, fitted through every sampled point since
+//!   start, so that it outlives a side: both misalignments of the current cutter frame, each
+//!   with its uncertainty and observability, at once after a corner.
 //! - `replay` (feature `std`, on by default): CSV parsing and the batch run behind the `replay`
 //!   binary.
 //!
@@ -49,6 +52,7 @@ pub mod component;
 pub mod estimator;
 pub mod math;
 pub mod params;
+pub mod plate;
 #[cfg(feature = "std")]
 pub mod replay;
 mod sums;
@@ -57,4 +61,5 @@ pub use estimator::{
     Compensation, Counters, Estimate, Estimator, NoEstimateReason, Observability, RejectCounts,
     RejectReason, Sample, SampleField, Update, correction_velocity,
 };
+pub use plate::{PlateConfig, PlateFit, PlateView};
 pub use params::{DistanceMode, MAX_WINDOW, MIN_WINDOW, Method, ParamError, Params};

@@ -158,6 +158,11 @@ pub struct Correction {
     pub alpha_e: f64,
     /// An estimate exists.
     pub valid: bool,
+    /// The estimated plate normal in the base frame (unit), for the controller's slope
+    /// feed-forward along `x_c`; meaningful when `normal_valid`.
+    pub normal_base: Vector3<f64>,
+    /// The plate's slope along the cutting direction is known (`normal_base` holds it).
+    pub normal_valid: bool,
 }
 
 impl Default for Correction {
@@ -166,6 +171,8 @@ impl Default for Correction {
             omega: Vector3::zeros(),
             alpha_e: 0.0,
             valid: false,
+            normal_base: Vector3::z(),
+            normal_valid: false,
         }
     }
 }
