@@ -131,6 +131,9 @@ struct Feeder {
     stopped: bool,
     ground: InProcessGround,
     next_beat_us: u64,
+    /// The path the operator commands along x_c up to `run_end_us` (m).
+    path_m: f64,
+    run_end_us: u64,
 }
 
 impl Feeder {
@@ -151,6 +154,8 @@ impl Feeder {
             stopped: false,
             ground: InProcessGround::new(link),
             next_beat_us: 0,
+            path_m: 0.0,
+            run_end_us: u64::MAX,
         }
     }
 
@@ -172,6 +177,9 @@ impl Feeder {
             self.t_us += 1000;
             if self.t_us <= self.start_us {
                 continue;
+            }
+            if self.t_us <= self.run_end_us {
+                self.path_m += v[0].abs() * 1e-3;
             }
             self.acc[0] += v[0];
             self.acc[1] += v[1];
@@ -281,6 +289,10 @@ struct Stats {
     force_n: u64,
     /// |true alpha| at each 10 ms, for the last-10-s maximum.
     alpha_abs: Vec<f32>,
+    /// |true beta| at each 10 ms, for the sides' maxima.
+    beta_abs: Vec<f32>,
+    /// The controller's cut distance at each 10 ms (m).
+    cut: Vec<f64>,
     /// Sum, sum of squares and count of the estimate at each 10 ms once it exists.
     est: (f64, f64, u64),
 }
@@ -304,6 +316,7 @@ pub struct FlightRun {
     ferr_slot: usize,
     desired_slot: usize,
     alpha_slot: usize,
+    cut_slot: usize,
 }
 
 fn slot_index(name: &str) -> Result<usize, String> {
@@ -354,8 +367,16 @@ pub fn startup_sequence(sc: &Scenario, o: &Options) -> String {
                 .map(|c| c.vel_max_deg_s)
         })
         .unwrap_or(0.05);
+    // The scenario's Algorithm 2 thresholds, if it gives them (else Table I's, the defaults).
+    let thresholds = sc.driver.oracle_correction.as_ref().map_or(String::new(), |c| {
+        format!(
+            "R0 reg.ALPHA_UPPER_DEG_PRM_SET {}\nR0 reg.ALPHA_LOWER_DEG_PRM_SET {}\n",
+            c.upper_deg, c.lower_deg
+        )
+    });
     format!(
         "# start-up: generated from the scenario\n\
+         {thresholds}\
          R0 reg.VEL_MAX_DEG_S_PRM_SET {vel}\n\
          R0 reg.COMPENSATION_PRM_SET {}\n\
          R0 arm.ENABLE\n\
@@ -439,11 +460,15 @@ impl FlightRun {
             }
             None => None,
         };
+        let n_rec = (seconds * 100.0) as usize + 2;
         let stats = Stats {
-            alpha_abs: Vec::with_capacity((seconds * 100.0) as usize + 2),
+            alpha_abs: Vec::with_capacity(n_rec),
+            beta_abs: Vec::with_capacity(n_rec),
+            cut: Vec::with_capacity(n_rec),
             ..Stats::default()
         };
         let mut feeder = Feeder::new(&sc, options.link_lead_s, options.segment_s, &feeder_link);
+        feeder.run_end_us = end_us;
         if options.link.as_ref().is_some_and(|l| !l.embedded_operator) {
             feeder.stop();
             feeder.next_beat_us = u64::MAX;
@@ -465,6 +490,7 @@ impl FlightRun {
             ferr_slot: slot_index("ctrl.FORCE_ERROR")?,
             desired_slot: slot_index("ctrl.DESIRED_FORCE")?,
             alpha_slot: slot_index("reg.ALPHA_E_DEG")?,
+            cut_slot: slot_index("ctrl.CUT_DISTANCE")?,
         })
     }
 
@@ -525,6 +551,9 @@ impl FlightRun {
     fn record(&mut self, us: u64) {
         let truth = self.truth();
         self.stats.alpha_abs.push(truth.alpha_deg.abs() as f32);
+        self.stats.beta_abs.push(truth.beta_deg.abs() as f32);
+        let cut = self.slot(self.cut_slot).map_or(0.0, |v| v.as_f64());
+        self.stats.cut.push(cut);
         if let Some(a) = self.slot(self.alpha_slot) {
             let a = a.as_f64();
             self.stats.est.0 += a;
@@ -688,6 +717,50 @@ impl FlightRun {
         Ok(())
     }
 
+    /// The path the operator commanded along `x_c` up to the run's end (m), as the
+    /// in-process ground sent it (0 when the operator is not in process).
+    pub fn commanded_path_m(&self) -> f64 {
+        self.feeder.path_m
+    }
+
+    /// The straight sides of the run (see [`sides`]), each measured against the truth: its
+    /// span, the distance cut over it and the largest true misalignment (about `y_c` or `x_c`)
+    /// over it and over its last 3 s.
+    pub fn side_reports(&self) -> Vec<SideReport> {
+        let at = |t: f64| (t * 100.0).round().max(0.0) as usize;
+        let max_over = |a: usize, b: usize| {
+            let m = |v: &Vec<f32>| {
+                v.iter()
+                    .take(b.saturating_add(1))
+                    .skip(a)
+                    .fold(0.0f64, |m, &x| m.max(f64::from(x)))
+            };
+            m(&self.stats.alpha_abs).max(m(&self.stats.beta_abs))
+        };
+        let cut_at = |i: usize| {
+            self.stats
+                .cut
+                .get(i.min(self.stats.cut.len().saturating_sub(1)))
+                .copied()
+                .unwrap_or(0.0)
+        };
+        sides(&self.scenario)
+            .into_iter()
+            .filter(|&(s, _)| s < self.time_s())
+            .map(|(start_s, end_s)| {
+                let end_s = end_s.min(self.time_s());
+                let (a, b) = (at(start_s), at(end_s));
+                SideReport {
+                    start_s,
+                    end_s,
+                    cut_m: cut_at(b) - cut_at(a),
+                    max_abs_true_misalignment_deg: max_over(a, b),
+                    max_abs_true_misalignment_last_3s_deg: max_over(at((end_s - 3.0).max(start_s)), b),
+                }
+            })
+            .collect()
+    }
+
     /// The run's summary.
     pub fn summary(&self) -> serde_json::Value {
         let truth = self.truth();
@@ -719,6 +792,23 @@ impl FlightRun {
         let (sum, sq, n) = self.stats.est;
         let mean = if n > 0 { Some(sum / n as f64) } else { None };
         let std = mean.map(|m| (sq / n as f64 - m * m).max(0.0).sqrt());
+        let path = self.commanded_path_m();
+        let cut = self.tlm("ctrl.CUT_DISTANCE").map_or(0.0, |v| v.as_f64());
+        let cut_fraction = (path > 0.0).then(|| cut / path);
+        let sides: Vec<serde_json::Value> = self
+            .side_reports()
+            .iter()
+            .map(|s| {
+                json!({
+                    "start_s": s.start_s,
+                    "end_s": s.end_s,
+                    "cut_m": s.cut_m,
+                    "max_abs_true_misalignment_deg": s.max_abs_true_misalignment_deg,
+                    "max_abs_true_misalignment_last_3s_deg": s.max_abs_true_misalignment_last_3s_deg,
+                })
+            })
+            .collect();
+        let plate = self.topo.reg.comp.plate_view();
         json!({
             "scenario": self.scenario.run.name,
             "seed": self.scenario.run.seed,
@@ -739,6 +829,14 @@ impl FlightRun {
             "force_rms_error_n": rms(self.stats.force_sq),
             "true_force_rms_error_n": rms(self.stats.true_force_sq),
             "cut_distance_m": self.tlm("ctrl.CUT_DISTANCE").map(|v| v.as_f64()),
+            "commanded_path_m": self.commanded_path_m(),
+            "cut_fraction": cut_fraction,
+            "contact_losses": self.tlm("ctrl.CONTACT_LOSSES").map_or(0, |v| v.as_f64() as u64),
+            "sides": sides,
+            "final_plate_alpha_deg": plate.map(|v| v.alpha_rad.to_degrees()),
+            "final_plate_beta_deg": plate.map(|v| v.beta_rad.to_degrees()),
+            "final_plate_alpha_sigma_deg": plate.map(|v| v.alpha_sigma_rad.to_degrees()),
+            "final_plate_beta_sigma_deg": plate.map(|v| v.beta_sigma_rad.to_degrees()),
             "estimates": self.topo.reg.comp.estimator().counters().estimates,
             "faults": faults,
             "events": sev,
@@ -747,6 +845,41 @@ impl FlightRun {
             "bytes_down": self.topo.downlink.comp.bytes,
         })
     }
+}
+
+/// One straight side of a run, measured against the truth (see [`FlightRun::side_reports`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SideReport {
+    /// Start of the side's motion (s).
+    pub start_s: f64,
+    /// End of the side's motion (s).
+    pub end_s: f64,
+    /// Distance cut over the side (m).
+    pub cut_m: f64,
+    /// Largest true misalignment about `y_c` or `x_c` over the side (deg).
+    pub max_abs_true_misalignment_deg: f64,
+    /// The same over the side's last 3 s (deg).
+    pub max_abs_true_misalignment_last_3s_deg: f64,
+}
+
+/// The straight sides of a scenario's operator profile `(start_s, end_s)`: the segments
+/// between turns (a segment with a yaw rate), each from the start of its first segment with
+/// motion along `x_c` to the end of its last one.
+pub fn sides(sc: &Scenario) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut t = sc.operator.start_s;
+    let mut cur: Option<(f64, f64)> = None;
+    for seg in &sc.operator.segment {
+        let (t0, t1) = (t, t + seg.duration_s);
+        t = t1;
+        if seg.yaw_rate_deg_s != 0.0 {
+            out.extend(cur.take());
+        } else if seg.vx_mps != 0.0 {
+            cur = Some(cur.map_or((t0, t1), |(s, _)| (s, t1)));
+        }
+    }
+    out.extend(cur);
+    out
 }
 
 /// Runs a scenario to its end and returns the summary (and writes the CSV if asked).

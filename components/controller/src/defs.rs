@@ -248,8 +248,10 @@ kernel::params! {
         ContactLostForce = 0x07: f64 = 0.5, range(0.0, 50.0) in "N",
         /// How long the force must stay low before contact counts as lost.
         ContactLostTime = 0x08: f64 = 0.2, range(0.001, 10.0) in "s",
-        /// Approach speed along -z_c.
-        ApproachSpeed = 0x09: f64 = 0.002, range(0.0001, 0.02) in "m/s",
+        /// Approach speed along -z_c. 5 mm/s closes the test bed's 3.5 mm start gap in 0.7 s,
+        /// before the operator starts; on a 12.4 kN/m blanket the force then rises 62 N/s, so
+        /// a 1 ms cycle overshoots CONTACT_THRESHOLD by 0.06 N.
+        ApproachSpeed = 0x09: f64 = 0.005, range(0.0001, 0.02) in "m/s",
         /// Longest approach before giving up.
         ApproachMaxDistance = 0x0A: f64 = 0.02, range(0.0001, 0.2) in "m",
         /// Retract speed along +z_c.

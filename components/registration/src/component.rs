@@ -347,17 +347,23 @@ impl RegistrationComponent {
         let p = self.est.params();
         let v = self.plate_view?;
         let last = self.last.as_ref();
-        let (alpha, corr_y, n, n_ok) = if v.alpha_observable {
+        // An axis drives the correction once observable, or earlier once its estimate is
+        // three sigmas from zero: Algorithm 2 then turns the right way, at most at vel_max,
+        // and the rate falls as the estimate (and its sigma) shrinks.
+        let usable = |obs: bool, a: f64, s: f64| obs || (s.is_finite() && a.abs() >= 3.0 * s);
+        let use_a = usable(v.alpha_observable, v.alpha_rad, v.alpha_sigma_rad);
+        let use_b = usable(v.beta_observable, v.beta_rad, v.beta_sigma_rad);
+        let (alpha, corr_y, n, n_ok) = if use_a {
             let a = v.alpha_rad;
             (a, correction_velocity(a.to_degrees(), p), v.normal_base, true)
         } else if let Some(e) = last {
             (e.alpha_e_rad, e.corr_y_deg_s, e.normal_base, true)
-        } else if v.beta_observable {
+        } else if use_b {
             (v.alpha_rad, 0.0, v.normal_base, false)
         } else {
             return None;
         };
-        let corr_x = if v.beta_observable {
+        let corr_x = if use_b {
             correction_velocity(v.beta_rad.to_degrees(), p)
         } else {
             0.0
