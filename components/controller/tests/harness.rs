@@ -5,7 +5,7 @@
 
 use controller::defs::{ControllerEvent, ControllerParam, ControllerTlm};
 use controller::model::WamModel;
-use controller::{ControllerCmd, ControllerOut, HybridController, Mode};
+use controller::{ControllerCmd, ControllerOut, ControllerParams, HybridController, Mode};
 use kernel::CmdStatus;
 use kernel::harness::Harness;
 use nalgebra::{Matrix3, Vector3};
@@ -379,16 +379,90 @@ fn force_over_the_limit_stops_and_retracts_then_holds() {
 }
 
 #[test]
-fn contact_lost_while_cutting_holds_after_the_loss_time() {
+fn contact_lost_while_cutting_is_counted_and_re_acquired_by_approaching_again() {
     let mut r = Rig::new();
-    r.cutting(0.0);
+    r.cutting(0.02);
+    r.run(100);
+    let cut = r.h.comp.cut_distance();
+    assert!(cut > 1e-3, "{cut}");
     r.wrench = wrench(0.0, 0.1);
     r.run(150);
     assert_eq!(r.mode(), Mode::Cutting, "a short loss is tolerated");
     r.run(60);
-    assert_eq!(r.mode(), Mode::Hold);
+    assert_eq!(r.mode(), Mode::Approach);
     kernel::assert_event!(r.h, ControllerEvent::ContactLost { .. });
-    assert_eq!(r.mode_changes().last(), Some(&(3, 1, 5)));
+    assert_eq!(r.mode_changes().last(), Some(&(3, 2, 5)));
+    assert_eq!(r.h.comp.contact_losses(), 1);
+    assert_eq!(r.h.tlm_last(ControllerTlm::ContactLosses), 1);
+    // Approaching again at the re-acquire speed, no motion along x_c meanwhile.
+    r.run(5);
+    let tw = r.h.tlm_last(ControllerTlm::Twist);
+    assert_eq!(tw.v.z, -ControllerParams::DEFAULTS.reacquire_speed);
+    assert_eq!(tw.v.x, 0.0);
+    let during = r.h.comp.cut_distance();
+    // Contact again: the same cut goes on (its distance kept).
+    r.wrench = wrench(0.0, 1.5);
+    r.tick();
+    assert_eq!(r.mode(), Mode::Cutting);
+    assert_eq!(r.mode_changes().last(), Some(&(2, 3, 1)));
+    r.wrench = wrench(0.0, 5.0);
+    r.run(100);
+    assert!(r.h.comp.cut_distance() > during + 1e-3, "{during}");
+    assert!(during >= cut);
+    // A loss during the re-acquiring approach that finds nothing ends in HOLD.
+    r.wrench = wrench(0.0, 0.1);
+    r.run(300);
+    assert_eq!(r.mode(), Mode::Approach);
+    r.run(4500);
+    assert_eq!(r.mode(), Mode::Hold);
+    kernel::assert_event!(r.h, ControllerEvent::ApproachFailed { .. });
+    assert_eq!(r.h.comp.contact_losses(), 2);
+}
+
+#[test]
+fn the_surface_slope_is_fed_forward_and_the_speed_limit_follows_the_cut_speed() {
+    let p = ControllerParams::DEFAULTS;
+    // At 4.2 cm/s the force loop may move 1 cm/s + 4.2 tan(25 deg) cm/s along z_c.
+    let lim = controller::controller::normal_speed_limit(&p, 0.042);
+    assert!((lim - (0.01 + 0.042 * 25f64.to_radians().tan())).abs() < 1e-12);
+    assert_eq!(controller::controller::normal_speed_limit(&p, 0.0), 0.01);
+    // Registration's plate normal: the plate is x_c turned 18 deg about y_c (falling away
+    // along +x_c); at the desired force the force loop is quiet, so v_z is the feed-forward.
+    let mut r = Rig::new();
+    r.cutting(0.03);
+    let a = 18f64.to_radians();
+    let n_c = Vector3::new(a.sin(), 0.0, a.cos());
+    r.corr = Correction {
+        normal_base: r.arm.tip_r * n_c,
+        normal_valid: true,
+        ..Correction::default()
+    };
+    r.run(10);
+    let tw = r.h.tlm_last(ControllerTlm::Twist);
+    assert!((tw.v.z + 0.03 * a.tan()).abs() < 2e-4, "{tw:?}");
+    assert_eq!(r.h.tlm_last(ControllerTlm::SlopeSource), 2);
+    assert!((r.h.tlm_last(ControllerTlm::SurfaceSlope) - a.tan()).abs() < 1e-6);
+    // Off by parameter: no feed-forward.
+    assert_eq!(
+        r.h.set_param(ControllerParam::SlopeFeedForward(false)),
+        CmdStatus::Ok
+    );
+    r.run(10);
+    assert!(r.h.tlm_last(ControllerTlm::Twist).v.z.abs() < 2e-4);
+}
+
+#[test]
+fn without_registration_the_slope_comes_from_the_contact_path() {
+    let mut r = Rig::new();
+    r.cutting(0.02);
+    // The force below the desired one: the loop presses (v_z < 0) while moving along x_c,
+    // a path that descends; after half a SLOPE_LENGTH of travel its slope is fed forward.
+    r.wrench = wrench(0.0, 4.0);
+    r.run(100);
+    assert_eq!(r.h.tlm_last(ControllerTlm::SlopeSource), 0);
+    r.run(300);
+    assert_eq!(r.h.tlm_last(ControllerTlm::SlopeSource), 1);
+    assert!(r.h.tlm_last(ControllerTlm::SurfaceSlope) > 0.0);
 }
 
 #[test]
@@ -754,7 +828,7 @@ fn approach_moves_down_until_contact_or_gives_up() {
     );
     r.run(250);
     assert_eq!(r.mode(), Mode::Approach);
-    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.z, -0.002);
+    assert_eq!(r.h.tlm_last(ControllerTlm::Twist).v.z, -0.005);
     assert!(r.tip_moved().z < -4e-4);
     r.wrench = wrench(0.0, 1.5);
     r.tick();
@@ -774,7 +848,8 @@ fn approach_moves_down_until_contact_or_gives_up() {
         }),
         Some(CmdStatus::Ok)
     );
-    r.run(499);
+    // 1 mm at the 5 mm/s approach speed: 200 cycles.
+    r.run(199);
     assert_eq!(r.mode(), Mode::Approach);
     r.run(3);
     assert_eq!(r.mode(), Mode::Hold);
