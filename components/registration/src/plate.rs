@@ -37,6 +37,10 @@ pub struct PlateConfig {
     pub prior_stiffness_n_per_m: f64,
     /// Weight of that prior, as samples of 1 N force variation (N^2).
     pub prior_weight_n2: f64,
+    /// Weight of a prior of zero slope (the nominal normal) on each of `gx`, `gy` (m^2): a
+    /// point's worth at about 30 um, so that a direction no point spread along stays
+    /// solvable (with a huge sigma, not observable) and any real spread outweighs it.
+    pub slope_prior_m2: f64,
     /// The force the points are referred to (N).
     pub f_nom_n: f64,
     /// Systematic model error of a point along the normal (m).
@@ -50,6 +54,7 @@ impl Default for PlateConfig {
         Self {
             prior_stiffness_n_per_m: 12_400.0,
             prior_weight_n2: 100.0,
+            slope_prior_m2: 1.0e-9,
             f_nom_n: 0.0,
             model_error_m: 1.0e-4,
             max_sigma_deg: 0.25,
@@ -170,6 +175,9 @@ impl PlateFit {
         let mut a = self.s;
         let mut rhs = self.b;
         a[3][3] += lam;
+        let lg = self.cfg.slope_prior_m2.max(0.0);
+        a[1][1] += lg;
+        a[2][2] += lg;
         rhs[3] += lam * c0;
         let theta = solve4(a, rhs)?;
         let col1 = solve4(a, [0.0, 1.0, 0.0, 0.0])?;
@@ -274,7 +282,7 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
                     piv = i;
                 }
             }
-            if a[piv][k].abs() <= 1e-14 * scale_ {
+            if a[piv][k].abs() <= 1e-20 * scale_ {
                 return None;
             }
             a.swap(k, piv);

@@ -51,6 +51,8 @@ fn last_correction(h: &Harness<RegistrationComponent>) -> wam::Correction {
 #[test]
 fn estimates_the_misalignment_and_commands_the_correction() {
     let mut h = harness();
+    // The paper's correction, from the window alone.
+    assert_eq!(h.set_param(RegParam::PlateFrame(false)), CmdStatus::Ok);
     cut(&mut h, 0, 299, 5.0, 5.0);
     assert!(
         !last_correction(&h).valid,
@@ -76,6 +78,76 @@ fn estimates_the_misalignment_and_commands_the_correction() {
     kernel::assert_event!(h, RegEvent::CorrectionStarted { .. });
     assert_eq!(h.tlm(RegTlm::Observability), Some(1));
     assert!((h.tlm_last(RegTlm::WindowFill) - 1.0).abs() < 1e-12);
+}
+
+/// Cuts `n` samples from `p0` along the base-frame direction `d` (unit, in the plate
+/// `z = gx x + gy y`) with the cutter turned by `yaw` about the base z.
+fn cut_along(
+    h: &mut Harness<RegistrationComponent>,
+    t0: usize,
+    n: usize,
+    p0: Vector3<f64>,
+    d: Vector3<f64>,
+    yaw: f64,
+    g: (f64, f64),
+) -> Vector3<f64> {
+    let r = *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw).matrix();
+    let mut p = p0;
+    for i in t0..t0 + n {
+        p += d * 5e-4;
+        p.z = g.0 * p.x + g.1 * p.y;
+        let arm = ArmState {
+            tip_r: r,
+            tip_p: p,
+            valid: true,
+            enabled: true,
+            ..ArmState::default()
+        };
+        let w = Wrench {
+            f: Vector3::new(0.0, 0.0, 5.0),
+            m: Vector3::zeros(),
+            valid: true,
+        };
+        h.set_time_s(i as f64 * 0.01);
+        h.port(RegistrationComponent::on_arm_state, 0, &arm);
+        h.port(RegistrationComponent::on_wrench, 0, &w);
+        h.schedule();
+    }
+    p
+}
+
+#[test]
+fn the_plate_frame_estimate_outlives_a_side_and_predicts_both_axes_after_a_corner() {
+    let mut h = harness();
+    // A plate sloping 0.05 along base x and -0.03 along base y.
+    let g = (0.05, -0.03);
+    let p = cut_along(&mut h, 0, 250, Vector3::zeros(), Vector3::x(), 0.0, g);
+    // Side 1 along x: the rotation about y_c is known (before the window's N_min), the one
+    // about x_c is not.
+    assert_eq!(h.tlm(RegTlm::PlateObservability), Some(1));
+    kernel::assert_event!(h, RegEvent::PlateObservable { axes: 1, .. });
+    let c = last_correction(&h);
+    assert!(c.valid && c.normal_valid);
+    assert!((c.alpha_e - (-g.0).atan()).abs() < 1e-4, "{c:?}");
+    assert_eq!(c.omega.x, 0.0, "a straight side says nothing about x_c");
+    // The corner: the cutter turns 90 deg about z in place (no sample is taken).
+    let yaw = std::f64::consts::FRAC_PI_2;
+    cut_along(&mut h, 250, 1, p, Vector3::zeros(), yaw, g);
+    // At once: the new x_c is the old y_c, the new y_c the old -x_c; the rotation about the
+    // new x_c is the first side's slope, already known, and corrected.
+    assert_eq!(h.tlm(RegTlm::PlateObservability), Some(2));
+    let beta = h.tlm_last(RegTlm::PlateBetaDeg);
+    assert!((beta.abs() - g.0.atan().to_degrees()).abs() < 1e-3, "{beta}");
+    let c = last_correction(&h);
+    assert!(c.omega.x != 0.0, "{c:?}");
+    // Side 2 along y: both known, the normal of the plate.
+    cut_along(&mut h, 251, 200, p, Vector3::y(), yaw, g);
+    assert_eq!(h.tlm(RegTlm::PlateObservability), Some(3));
+    let n = h.tlm_last(RegTlm::PlateNormal);
+    let k = (1.0 + g.0 * g.0 + g.1 * g.1).sqrt();
+    assert!((n.x + g.0 / k).abs() < 1e-6 && (n.y + g.1 / k).abs() < 1e-6, "{n:?}");
+    assert!(h.tlm_last(RegTlm::PlateAlphaSigmaDeg) < 0.25);
+    assert!(h.tlm_last(RegTlm::PlateBetaSigmaDeg) < 0.25);
 }
 
 #[test]
