@@ -368,12 +368,16 @@ pub fn startup_sequence(sc: &Scenario, o: &Options) -> String {
         })
         .unwrap_or(0.05);
     // The scenario's Algorithm 2 thresholds, if it gives them (else Table I's, the defaults).
-    let thresholds = sc.driver.oracle_correction.as_ref().map_or(String::new(), |c| {
-        format!(
-            "R0 reg.ALPHA_UPPER_DEG_PRM_SET {}\nR0 reg.ALPHA_LOWER_DEG_PRM_SET {}\n",
-            c.upper_deg, c.lower_deg
-        )
-    });
+    let thresholds = sc
+        .driver
+        .oracle_correction
+        .as_ref()
+        .map_or(String::new(), |c| {
+            format!(
+                "R0 reg.ALPHA_UPPER_DEG_PRM_SET {}\nR0 reg.ALPHA_LOWER_DEG_PRM_SET {}\n",
+                c.upper_deg, c.lower_deg
+            )
+        });
     format!(
         "# start-up: generated from the scenario\n\
          {thresholds}\
@@ -755,7 +759,10 @@ impl FlightRun {
                     end_s,
                     cut_m: cut_at(b) - cut_at(a),
                     max_abs_true_misalignment_deg: max_over(a, b),
-                    max_abs_true_misalignment_last_3s_deg: max_over(at((end_s - 3.0).max(start_s)), b),
+                    max_abs_true_misalignment_last_3s_deg: max_over(
+                        at((end_s - 3.0).max(start_s)),
+                        b,
+                    ),
                 }
             })
             .collect()

@@ -700,7 +700,9 @@ impl HybridController {
                 }
                 let (fd, fd_rate) = self.profile.at(ctx.now().as_secs_f64());
                 v.x = self.commanded_vx();
-                let st = self.force.step(&gains(&p, v.x), fd - fn_, fd_rate, PERIOD_S);
+                let st = self
+                    .force
+                    .step(&gains(&p, v.x), fd - fn_, fd_rate, PERIOD_S);
                 self.tlm.integral_term = st.integral_term;
                 // The surface's slope fed forward: the force loop corrects what is left.
                 let (slope, source) = self.surface_slope();
@@ -713,7 +715,8 @@ impl HybridController {
                 self.tlm.slope_source = source;
                 v.z = st.vz + ff;
                 if w_ok && fn_ > p.contact_threshold {
-                    self.path_slope.add(v.x * PERIOD_S, v.z * PERIOD_S, p.slope_length);
+                    self.path_slope
+                        .add(v.x * PERIOD_S, v.z * PERIOD_S, p.slope_length);
                 }
                 let vy_op = if self.motion.active {
                     self.motion.vy.clamp(-p.max_cut_speed, p.max_cut_speed)

@@ -355,7 +355,12 @@ impl RegistrationComponent {
         let use_b = usable(v.beta_observable, v.beta_rad, v.beta_sigma_rad);
         let (alpha, corr_y, n, n_ok) = if use_a {
             let a = v.alpha_rad;
-            (a, correction_velocity(a.to_degrees(), p), v.normal_base, true)
+            (
+                a,
+                correction_velocity(a.to_degrees(), p),
+                v.normal_base,
+                true,
+            )
         } else if let Some(e) = last {
             (e.alpha_e_rad, e.corr_y_deg_s, e.normal_base, true)
         } else if use_b {
@@ -416,7 +421,8 @@ impl Component for RegistrationComponent {
             if accepted {
                 // Every sampled point refines the plate (Algorithm 1's spacing: one per l_min
                 // of travel, so the fit weighs the path evenly).
-                self.plate.add(sample.p_base, sample.fz_n, &axes_of(&self.arm.tip_r));
+                self.plate
+                    .add(sample.p_base, sample.fz_n, &axes_of(&self.arm.tip_r));
             }
         }
         if self.arm.valid {

@@ -61,5 +61,5 @@ pub use estimator::{
     Compensation, Counters, Estimate, Estimator, NoEstimateReason, Observability, RejectCounts,
     RejectReason, Sample, SampleField, Update, correction_velocity,
 };
-pub use plate::{PlateConfig, PlateFit, PlateView};
 pub use params::{DistanceMode, MAX_WINDOW, MIN_WINDOW, Method, ParamError, Params};
+pub use plate::{PlateConfig, PlateFit, PlateView};

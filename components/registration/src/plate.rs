@@ -289,8 +289,9 @@ fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
             b.swap(k, piv);
             for i in k + 1..4 {
                 let m = a[i][k] / a[k][k];
-                for j in k..4 {
-                    a[i][j] -= m * a[k][j];
+                let rk = a[k];
+                for (x, y) in a[i].iter_mut().zip(rk.iter()).skip(k) {
+                    *x -= m * y;
                 }
                 b[i] -= m * b[k];
             }

@@ -137,7 +137,10 @@ fn the_plate_frame_estimate_outlives_a_side_and_predicts_both_axes_after_a_corne
     // new x_c is the first side's slope, already known, and corrected.
     assert_eq!(h.tlm(RegTlm::PlateObservability), Some(2));
     let beta = h.tlm_last(RegTlm::PlateBetaDeg);
-    assert!((beta.abs() - g.0.atan().to_degrees()).abs() < 1e-3, "{beta}");
+    assert!(
+        (beta.abs() - g.0.atan().to_degrees()).abs() < 1e-3,
+        "{beta}"
+    );
     let c = last_correction(&h);
     assert!(c.omega.x != 0.0, "{c:?}");
     // Side 2 along y: both known, the normal of the plate.
@@ -145,7 +148,10 @@ fn the_plate_frame_estimate_outlives_a_side_and_predicts_both_axes_after_a_corne
     assert_eq!(h.tlm(RegTlm::PlateObservability), Some(3));
     let n = h.tlm_last(RegTlm::PlateNormal);
     let k = (1.0 + g.0 * g.0 + g.1 * g.1).sqrt();
-    assert!((n.x + g.0 / k).abs() < 1e-6 && (n.y + g.1 / k).abs() < 1e-6, "{n:?}");
+    assert!(
+        (n.x + g.0 / k).abs() < 1e-6 && (n.y + g.1 / k).abs() < 1e-6,
+        "{n:?}"
+    );
     assert!(h.tlm_last(RegTlm::PlateAlphaSigmaDeg) < 0.25);
     assert!(h.tlm_last(RegTlm::PlateBetaSigmaDeg) < 0.25);
 }
