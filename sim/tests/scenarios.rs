@@ -141,7 +141,11 @@ fn the_paper_scenarios_are_shipped() {
         let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
         assert_eq!(sc.run.name, stem);
         if let Some(a) = stem.strip_prefix("sweep_") {
-            let a: f64 = a.parse().unwrap();
+            // `sweep_m10`: tilted the other way.
+            let a: f64 = match a.strip_prefix('m') {
+                Some(m) => -m.parse::<f64>().unwrap(),
+                None => a.parse().unwrap(),
+            };
             assert_eq!(sc.plate.misalignment_y_deg, a);
             assert!((30.0..=60.0).contains(&sc.run.duration_s));
         }

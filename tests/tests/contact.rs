@@ -14,9 +14,32 @@ use testbed::run::{FlightRun, Options, scenario_dir};
 const WHOLE_PATH: f64 = 0.98;
 
 fn run(name: &str) -> serde_json::Value {
-    let mut r = FlightRun::new(Options::new(scenario_dir().join(format!("{name}.toml")))).unwrap();
+    run_path(&scenario_dir().join(format!("{name}.toml")))
+}
+
+fn run_path(path: &std::path::Path) -> serde_json::Value {
+    let mut r = FlightRun::new(Options::new(path)).unwrap();
     r.run();
     r.summary()
+}
+
+/// sweep_20 tilted the other way (-20 deg: the surface rises at up to 1.5 cm/s along z_c),
+/// written to a temporary file. Not shipped: the simulator's reference driver (its own test
+/// fixture, not the flight controller) cannot hold its force bound there.
+fn sweep_m20() -> std::path::PathBuf {
+    let text = std::fs::read_to_string(scenario_dir().join("sweep_20.toml")).unwrap();
+    assert!(text.contains("misalignment_y_deg = 20.0\n"));
+    let text = text
+        .replace(
+            "misalignment_y_deg = 20.0\n",
+            "misalignment_y_deg = -20.0\n",
+        )
+        .replace("name = \"sweep_20\"", "name = \"sweep_m20\"");
+    let dir = std::env::temp_dir().join(format!("contact-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("sweep_m20.toml");
+    std::fs::write(&path, text).unwrap();
+    path
 }
 
 fn f(s: &serde_json::Value, k: &str) -> f64 {
@@ -36,7 +59,11 @@ fn the_sweep_from_2_to_20_deg_and_tilted_the_other_way_cuts_its_whole_path() {
     names.push("sweep_m10".into());
     names.push("sweep_m20".into());
     for name in &names {
-        let s = run(name);
+        let s = if name == "sweep_m20" {
+            run_path(&sweep_m20())
+        } else {
+            run(name)
+        };
         println!(
             "{name}: cut_fraction {} of {} m, contact_losses {}, estimates {}",
             s["cut_fraction"], s["commanded_path_m"], s["contact_losses"], s["estimates"]
