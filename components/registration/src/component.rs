@@ -348,11 +348,26 @@ impl RegistrationComponent {
         let v = self.plate_view?;
         let last = self.last.as_ref();
         // An axis drives the correction once observable, or earlier once its estimate is
-        // three sigmas from zero: Algorithm 2 then turns the right way, at most at vel_max,
-        // and the rate falls as the estimate (and its sigma) shrinks.
-        let usable = |obs: bool, a: f64, s: f64| obs || (s.is_finite() && a.abs() >= 3.0 * s);
-        let use_a = usable(v.alpha_observable, v.alpha_rad, v.alpha_sigma_rad);
-        let use_b = usable(v.beta_observable, v.beta_rad, v.beta_sigma_rad);
+        // three sigmas from zero with the points spread along it at least as the window's
+        // plane fit needs (OBSERVE_SPREAD: an operator's lateral wander of a millimetre is
+        // not a side): Algorithm 2 then turns the right way, at most at vel_max, and the rate
+        // falls as the estimate (and its sigma) shrinks.
+        let min_spread = p.observe_spread_m;
+        let usable = |obs: bool, a: f64, s: f64, l: f64| {
+            obs || (s.is_finite() && a.abs() >= 3.0 * s && l >= min_spread)
+        };
+        let use_a = usable(
+            v.alpha_observable,
+            v.alpha_rad,
+            v.alpha_sigma_rad,
+            v.alpha_spread_m,
+        );
+        let use_b = usable(
+            v.beta_observable,
+            v.beta_rad,
+            v.beta_sigma_rad,
+            v.beta_spread_m,
+        );
         let (alpha, corr_y, n, n_ok) = if use_a {
             let a = v.alpha_rad;
             (

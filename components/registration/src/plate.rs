@@ -77,6 +77,10 @@ pub struct PlateView {
     pub alpha_observable: bool,
     /// `beta` is determined.
     pub beta_observable: bool,
+    /// RMS spread of the points along `x_c` (m): what `alpha` rests on.
+    pub alpha_spread_m: f64,
+    /// RMS spread of the points along `y_c` (m): what `beta` rests on.
+    pub beta_spread_m: f64,
     /// The plate normal in the base frame (unit, towards the cutter).
     pub normal_base: V3,
 }
@@ -211,8 +215,9 @@ impl PlateFit {
         normalize(n)
     }
 
-    /// 1-sigma of the plate's slope along the base-frame direction `d` (rad), once solved.
-    fn slope_sigma(&self, d: V3) -> Option<f64> {
+    /// 1-sigma of the plate's slope along the base-frame direction `d` (rad) and the points'
+    /// RMS spread along it (m), once solved.
+    fn slope_sigma(&self, d: V3) -> Option<(f64, f64)> {
         let (_, p, var) = self.sol?;
         let (du, dv) = (dot(d, self.w[0]), dot(d, self.w[1]));
         let norm2 = du * du + dv * dv;
@@ -231,7 +236,7 @@ impl PlateFit {
         let spread = (du * du * cuu + 2.0 * du * dv * cuv + dv * dv * cvv).max(1e-12);
         let m = self.cfg.model_error_m;
         let v = var * info.max(0.0) + m * m / (4.0 * spread);
-        v.is_finite().then(|| libm::sqrt(v))
+        v.is_finite().then(|| (libm::sqrt(v), libm::sqrt(spread)))
     }
 
     /// The plate seen from a cutter with axes `axes` (columns of the cutter-to-base
@@ -244,8 +249,8 @@ impl PlateFit {
         }
         let alpha = libm::atan2(nx, nz);
         let beta = libm::atan2(-ny, libm::sqrt(nx * nx + nz * nz));
-        let sa = self.slope_sigma(axes[0]).unwrap_or(f64::INFINITY);
-        let sb = self.slope_sigma(axes[1]).unwrap_or(f64::INFINITY);
+        let (sa, la) = self.slope_sigma(axes[0]).unwrap_or((f64::INFINITY, 0.0));
+        let (sb, lb) = self.slope_sigma(axes[1]).unwrap_or((f64::INFINITY, 0.0));
         let gate = self.cfg.max_sigma_deg.to_radians();
         Some(PlateView {
             alpha_rad: alpha,
@@ -254,6 +259,8 @@ impl PlateFit {
             beta_sigma_rad: sb,
             alpha_observable: sa <= gate,
             beta_observable: sb <= gate,
+            alpha_spread_m: la,
+            beta_spread_m: lb,
             normal_base: n,
         })
     }
