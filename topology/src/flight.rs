@@ -60,8 +60,8 @@ kernel::topology! {
             arm: ArmDriver = 0x2000 {
                 Command[0] -> hw.on_joint_cmd[0] feedback,
                 State[0] -> ft.on_arm_state[0],
-                State[1] -> ctrl.on_arm_state[0],
-                State[2] -> reg.on_arm_state[0],
+                State[0] -> ctrl.on_arm_state[0],
+                State[0] -> reg.on_arm_state[0],
             },
             ft: FtSensor = 0x3000 {
                 Wrench[0] -> ctrl.on_wrench[0],

@@ -6,7 +6,10 @@
 //! cargo xtask readmes     # regenerate every component README's generated tables
 //! cargo xtask dictionary  # print the flight deployment's dictionary
 //! cargo xtask demo        # the README's run command: the closed-loop flight demo
+//! cargo xtask perf        # the performance figures of issue 10, as one JSON line
 //! ```
+
+mod perf;
 
 use std::process::{Command, ExitCode};
 
@@ -67,8 +70,9 @@ fn main() -> ExitCode {
             "sim/scenarios/correction_14.toml",
             "--human",
         ])),
+        "perf" => perf::run(&root()),
         _ => {
-            eprintln!("usage: cargo xtask (ci | test | readmes | dictionary | demo)");
+            eprintln!("usage: cargo xtask (ci | test | readmes | dictionary | demo | perf)");
             ExitCode::from(2)
         }
     }

@@ -141,14 +141,15 @@ kernel::ports! {
         outputs ArmDriverOut {
             /// To the hardware: the servo set-points, every cycle once a good feedback came.
             Command: JointCmd [1],
-            /// The arm state, every cycle: 0 F/T sensor, 1 controller, 2 registration.
-            State: ArmState [3],
+            /// The arm state, every cycle (sent once; the topology fans it out to the F/T
+            /// sensor, the controller and the registration by reference).
+            State: ArmState [1],
         }
     }
 }
 
 /// Number of `State` output ports.
-pub const N_STATE_PORTS: usize = 3;
+pub const N_STATE_PORTS: usize = 1;
 
 /// The driver's mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -647,9 +648,7 @@ impl Component for ArmDriver {
     fn schedule(&mut self, ctx: &mut Ctx<'_, Self>) {
         self.check_feedback(ctx);
         let s = self.state();
-        for port in 0..N_STATE_PORTS {
-            ctx.send(ArmDriverOut::State(port, s));
-        }
+        ctx.send(ArmDriverOut::State(0, s));
         self.telemetry(ctx, &s);
     }
 

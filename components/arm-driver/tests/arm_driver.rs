@@ -146,7 +146,7 @@ fn status_of_last_response(h: &Harness<ArmDriver>) -> CmdStatus {
 // ---------------------------------------------------------------------------------------
 
 #[test]
-fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
+fn feedback_in_gives_the_state_once_on_its_one_port_with_the_nominal_fk() {
     let mut r = Rig::new();
     let m = WamModel::nominal();
     r.feed(Q0);
@@ -154,7 +154,8 @@ fn feedback_in_gives_the_state_on_all_three_ports_with_the_nominal_fk() {
     let st = states(&r.h);
     assert_eq!(
         st.iter().map(|(p, _)| *p).collect::<Vec<_>>(),
-        vec![0, 1, 2]
+        vec![0],
+        "one state, fanned out by the topology"
     );
     let fr = m.fk_frames(&Q0);
     let tip = m.fk(&Q0);
@@ -236,7 +237,7 @@ fn without_feedback_no_command_goes_out_and_the_state_is_invalid() {
     }
     assert!(commands(&r.h).is_empty());
     let st = states(&r.h);
-    assert_eq!(st.len(), 9, "three states per cycle");
+    assert_eq!(st.len(), 3, "one state per cycle");
     assert!(st.iter().all(|(_, s)| !s.valid));
     assert!(r.h.events().is_empty());
 }
@@ -784,7 +785,7 @@ fn auto_enable_enables_on_the_first_good_feedback() {
 }
 
 #[test]
-fn the_driver_keeps_cycling_through_faults_with_three_states_and_one_command_each_cycle() {
+fn the_driver_keeps_cycling_through_faults_with_one_state_and_one_command_each_cycle() {
     let mut r = Rig::enabled();
     for k in 0..50 {
         let mut q = r.q;
@@ -794,7 +795,7 @@ fn the_driver_keeps_cycling_through_faults_with_three_states_and_one_command_eac
         r.h.clear_history();
         r.feed(q);
         r.step();
-        assert_eq!(states(&r.h).len(), 3);
+        assert_eq!(states(&r.h).len(), 1);
         assert_eq!(commands(&r.h).len(), 1);
         assert!(last_command(&r.h).unwrap().q.iter().all(|x| x.is_finite()));
     }

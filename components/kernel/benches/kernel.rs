@@ -239,17 +239,33 @@ fn ports(c: &mut Criterion) {
             c.on_value(&mut ctx, 0, &black_box(3));
         });
     });
-    g.bench_function("sync port: send + topology routing pass", |b| {
+    g.bench_function("sync port: send + routing after the member", |b| {
+        // What the schedule does after `src` runs: its outbox, what that made `dst` send,
+        // and the services only if anything waits for them.
         let mut p = pair();
         b.iter(|| {
             {
                 let (_, mut ctx) = p.src.split(&mut p.bus);
                 ctx.send(SrcOut::Sync(0, black_box(3)));
             }
-            p.propagate();
+            p.route_after_src();
         });
         assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
     });
+    g.bench_function(
+        "sync port: send + full routing (every outbox and service)",
+        |b| {
+            let mut p = pair();
+            b.iter(|| {
+                {
+                    let (_, mut ctx) = p.src.split(&mut p.bus);
+                    ctx.send(SrcOut::Sync(0, black_box(3)));
+                }
+                p.propagate();
+            });
+            assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+        },
+    );
     g.throughput(criterion::Throughput::Elements(16));
     g.bench_function(
         "sync port: 16 sends + one routing pass (per 16 calls)",

@@ -40,7 +40,7 @@ pub mod docs;
 #[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]
 pub mod harness;
 
-pub use fw::{bus, component, defs, packet, ports, queue, time, tlm, topology, value};
+pub use fw::{bus, codec, component, defs, packet, ports, queue, time, tlm, topology, value};
 
 pub use bus::{Bus, TlmSlot};
 pub use component::{CmdReply, Component, ComponentKind, Ctx, Outbox, PortNum};

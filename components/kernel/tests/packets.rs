@@ -449,3 +449,67 @@ fn telemetry_of_every_shape_decodes_with_the_dictionary_type_alone() {
     );
     assert_eq!(back.entries[2].value.to::<Probe>(), Some(probe));
 }
+
+/// Postcard's own encoding of a packet (the reference the codec must match byte for byte).
+fn postcard_bytes(p: &Packet) -> Vec<u8> {
+    postcard::to_allocvec(p).unwrap()
+}
+
+/// Postcard's own decoding of a packet's body bytes (no CRC): the packet and what is left.
+fn postcard_decode(b: &[u8]) -> Option<(Packet, usize)> {
+    let mut de = postcard::Deserializer::from_bytes(b);
+    let p = <Packet as serde::Deserialize>::deserialize(&mut de).ok()?;
+    let rest = de.finalize().ok()?;
+    Some((p, rest.len()))
+}
+
+proptest! {
+    #[test]
+    fn the_codec_writes_what_postcard_writes(p in packet()) {
+        let mut buf = [0u8; 1024];
+        let n = kernel::codec::encode(&p, &mut buf).unwrap();
+        prop_assert_eq!(&buf[..n], &postcard_bytes(&p)[..]);
+        let (q, rest) = kernel::codec::decode(&buf[..n]).unwrap();
+        prop_assert!(rest.is_empty());
+        prop_assert_eq!(postcard_bytes(&q), postcard_bytes(&p));
+    }
+
+    #[test]
+    fn the_codec_reads_what_postcard_reads_and_refuses_what_it_refuses(
+        p in packet(),
+        edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..4),
+        cut in any::<prop::sample::Index>(),
+        junk in prop::collection::vec(any::<u8>(), 0..64),
+        which in 0u8..3,
+    ) {
+        // Valid bytes with a few bytes replaced, truncated, or plain junk.
+        let mut b = postcard_bytes(&p);
+        match which {
+            0 => for (i, v) in &edits { let k = i.index(b.len()); b[k] = *v; },
+            1 => { let k = cut.index(b.len() + 1); b.truncate(k); }
+            _ => b = junk,
+        }
+        let ours = kernel::codec::decode(&b).ok().map(|(q, rest)| (postcard_bytes(&q), rest.len()));
+        let theirs = postcard_decode(&b).map(|(q, rest)| (postcard_bytes(&q), rest));
+        prop_assert_eq!(ours, theirs);
+    }
+}
+
+#[test]
+fn over_long_and_overflowing_varints_are_refused_as_postcard_refuses_them() {
+    // Header: version 1, kind Command (index 0), then the sequence number as a varint.
+    for seq in [
+        &[0x80, 0x80, 0x80, 0x80, 0x10][..], // u32 overflow in the fifth byte
+        &[0x80, 0x80, 0x80, 0x80, 0x80, 0x00], // six bytes
+        &[0xff, 0xff, 0xff, 0xff, 0x0f],     // u32::MAX: fine
+    ] {
+        let mut b = vec![1u8, 0];
+        b.extend_from_slice(seq);
+        b.extend_from_slice(&[1, 0, 0, 0, 0, 0, 0]); // time, body: command 0, 0, no args
+        let ours = kernel::codec::decode(&b)
+            .ok()
+            .map(|(q, r)| (postcard_bytes(&q), r.len()));
+        let theirs = postcard_decode(&b).map(|(q, r)| (postcard_bytes(&q), r));
+        assert_eq!(ours, theirs, "{seq:x?}");
+    }
+}

@@ -39,11 +39,14 @@ pub enum Direction {
     Down = 0x44,
 }
 
-/// A link key: 32 secret bytes and the key id derived from them.
+/// A link key: 32 secret bytes (kept only as the keyed HMAC state) and the key id derived
+/// from them.
 #[derive(Clone)]
 pub struct LinkKey {
-    bytes: [u8; KEY_LEN],
     id: u16,
+    /// HMAC keyed once (its inner and outer pads already hashed): each frame's MAC starts
+    /// from a copy of it, two SHA-256 blocks fewer per frame.
+    keyed: HmacSha256,
 }
 
 impl core::fmt::Debug for LinkKey {
@@ -61,7 +64,12 @@ impl LinkKey {
         h.update(bytes);
         let d = h.finalize();
         let id = u16::from_be_bytes([d[0], d[1]]);
-        Self { bytes, id }
+        // HMAC accepts keys of any length: this cannot fail.
+        let keyed = match <HmacSha256 as KeyInit>::new_from_slice(&bytes) {
+            Ok(m) => m,
+            Err(_) => <HmacSha256 as KeyInit>::new(&Default::default()),
+        };
+        Self { id, keyed }
     }
 
     /// The key of a byte string: `None` unless it is exactly 32 bytes.
@@ -75,11 +83,7 @@ impl LinkKey {
     }
 
     fn mac(&self) -> HmacSha256 {
-        // HMAC accepts keys of any length: this cannot fail.
-        match <HmacSha256 as KeyInit>::new_from_slice(&self.bytes) {
-            Ok(m) => m,
-            Err(_) => <HmacSha256 as KeyInit>::new(&Default::default()),
-        }
+        self.keyed.clone()
     }
 }
 

@@ -382,7 +382,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
     }
 
     // Connections: syntactic checks.
-    let mut out_used: BTreeMap<(String, String, String), Span> = BTreeMap::new();
+    let mut out_used: BTreeMap<(String, String, String, String), Span> = BTreeMap::new();
     for inst in &t.instances {
         for c in &inst.conns {
             let dst = c.dst.to_string();
@@ -390,12 +390,28 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 errors.push(err(c.dst.span(), format!("no instance `{dst}`")));
                 continue;
             }
-            let key = (inst.name.to_string(), c.port.to_string(), c.sp.to_string());
+            // One output port number may feed several inputs (fan-out: the message is
+            // stored once and handed to each by reference), but not the same one twice.
+            let key = (
+                inst.name.to_string(),
+                c.port.to_string(),
+                c.sp.to_string(),
+                format!("{dst}.{}[{}]", c.handler, c.dp),
+            );
             if out_used.insert(key, c.span).is_some() {
                 errors.push(err(
                     c.span,
                     format!(
-                        "`{}.{}[{}]` is connected twice (an output port number feeds one input)",
+                        "`{}.{}[{}] -> {dst}.{}[{}]` is declared twice",
+                        inst.name, c.port, c.sp, c.handler, c.dp
+                    ),
+                ));
+            }
+            if inst.name == dst && !c.queued && c.feedback.is_none() {
+                errors.push(err(
+                    c.span,
+                    format!(
+                        "`{}.{}[{}]`: a sync connection to its own instance would re-enter it; make it `feedback` or async",
                         inst.name, c.port, c.sp
                     ),
                 ));
@@ -463,6 +479,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
     let mut conn_defs = Vec::new();
     // Routing per source instance.
     let mut routes = Vec::new();
+    let mut route_fns = Vec::new();
     let mut sources: BTreeMap<String, Vec<(String, String, Span)>> = BTreeMap::new();
 
     let mut fb_n = 0usize;
@@ -485,6 +502,11 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 dst.to_string(),
                 handler.to_string(),
             );
+            let mark = if disp == dst_s {
+                quote!(self.__svc_pending = true;)
+            } else {
+                quote!()
+            };
             let conn_s = format!(
                 "{src_s}.{port_s}[{}] {} {dst_s}.{handler_s}[{}]",
                 sp.base10_digits(),
@@ -523,19 +545,27 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                         if n == #sp {
                             delivered = true;
                             self.bus.touch();
-                            if !self.#field.push(::core::clone::Clone::clone(&msg)) {
+                            if !self.#field.push(::core::clone::Clone::clone(msg)) {
                                 self.bus.drops.async_queue = self.bus.drops.async_queue.saturating_add(1);
                             }
                         }
                     }
                 });
+                let after_dst = format_ident!("route_after_{}", dst);
                 fb_deliver.push(quote_spanned! {c.span=>
-                    for _ in 0..#kernel::topology::FEEDBACK_DEPTH {
-                        let ::core::option::Option::Some(msg) = self.#field.pop() else { break };
-                        delivered = true;
-                        if let ::core::option::Option::Some((_, v)) = msg.#port() {
-                            let (c, mut ctx) = self.#dst.split(&mut self.bus);
-                            c.#handler(&mut ctx, #dp, v);
+                    {
+                        let mut delivered = false;
+                        for _ in 0..#kernel::topology::FEEDBACK_DEPTH {
+                            let ::core::option::Option::Some(msg) = self.#field.pop() else { break };
+                            delivered = true;
+                            if let ::core::option::Option::Some((_, v)) = msg.#port() {
+                                let (c, mut ctx) = self.#dst.split(&mut self.bus);
+                                c.#handler(&mut ctx, #dp, v);
+                            }
+                        }
+                        // Route what the handler sent (nothing on a cycle without feedback).
+                        if delivered {
+                            self.#after_dst();
                         }
                     }
                 });
@@ -545,6 +575,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                         if n == #sp {
                             delivered = true;
                             self.bus.touch();
+                            #mark
                             if !self.#dst.comp.#handler.push((#dp, ::core::clone::Clone::clone(v))) {
                                 self.bus.drops.async_queue = self.bus.drops.async_queue.saturating_add(1);
                             }
@@ -556,6 +587,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     if let ::core::option::Option::Some((n, v)) = msg.#port() {
                         if n == #sp {
                             delivered = true;
+                            #mark
                             let (c, mut ctx) = self.#dst.split(&mut self.bus);
                             c.#handler(&mut ctx, #dp, v);
                         }
@@ -563,12 +595,17 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 });
             }
         }
-        routes.push(quote! {
-            {
-                let n = self.#src.out.len();
-                for _ in 0..n {
-                    let ::core::option::Option::Some(msg) = self.#src.out.pop() else { break };
-                    moved = true;
+        let route_fn = format_ident!("__route_{}", src);
+        routes.push(quote! { moved |= self.#route_fn(); });
+        route_fns.push(quote! {
+            /// Delivers what this instance sent (read in place, then cleared).
+            #[inline(always)]
+            #[allow(unused_variables)]
+            fn #route_fn(&mut self) -> bool {
+                if self.#src.out.is_empty() {
+                    return false;
+                }
+                for msg in self.#src.out.as_slice() {
                     #[allow(unused_mut)]
                     let mut delivered = false;
                     #(#arms)*
@@ -576,6 +613,83 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                         self.bus.drops.unconnected = self.bus.drops.unconnected.saturating_add(1);
                     }
                 }
+                self.#src.out.clear();
+                true
+            }
+        });
+    }
+
+    // Routing after a member: the member's outbox, then those of the instances its sync
+    // connections reach, in a topological order of the sync graph (each routed once, after
+    // everything that feeds it); then the services if the bus holds anything for them.
+    // A service member, or a member whose reach has a cycle, routes everything instead.
+    let n_inst = t.instances.len();
+    let mut succ: Vec<Vec<usize>> = vec![Vec::new(); n_inst];
+    for (i, inst) in t.instances.iter().enumerate() {
+        for c in &inst.conns {
+            if !c.queued && c.feedback.is_none() {
+                let d = index[&c.dst.to_string()];
+                if !succ[i].contains(&d) {
+                    succ[i].push(d);
+                }
+            }
+        }
+    }
+    let mut indeg = vec![0usize; n_inst];
+    for s in &succ {
+        for &d in s {
+            indeg[d] += 1;
+        }
+    }
+    let mut topo_pos: Vec<Option<usize>> = vec![None; n_inst];
+    let mut done = 0usize;
+    while let Some(next) = (0..n_inst).find(|&i| topo_pos[i].is_none() && indeg[i] == 0) {
+        topo_pos[next] = Some(done);
+        done += 1;
+        for &d in &succ[next] {
+            indeg[d] -= 1;
+        }
+    }
+    let service_names: Vec<String> = [&disp, &evlog, &tlmchan, &prmdb, &rg]
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    let mut after_fns = Vec::new();
+    for (i, inst) in t.instances.iter().enumerate() {
+        let mut reach: Vec<usize> = Vec::new();
+        let mut stack = succ[i].clone();
+        while let Some(d) = stack.pop() {
+            if !reach.contains(&d) {
+                reach.push(d);
+                stack.extend(succ[d].iter().copied());
+            }
+        }
+        let cyclic =
+            topo_pos[i].is_none() || reach.iter().any(|&d| topo_pos[d].is_none() || d == i);
+        let after_fn = format_ident!("route_after_{}", inst.name);
+        let doc = format!(
+            "Routes what `{}` sent, then what that made the instances downstream send, then \
+             the services if anything waits for them: what the schedule does after `{}` runs.",
+            inst.name, inst.name
+        );
+        let body = if cyclic || service_names.contains(&inst.name.to_string()) {
+            quote! { self.propagate(); }
+        } else {
+            reach.sort_by_key(|&d| topo_pos[d]);
+            let fns: Vec<Ident> = std::iter::once(i)
+                .chain(reach)
+                .map(|d| format_ident!("__route_{}", t.instances[d].name))
+                .collect();
+            quote! {
+                #( self.#fns(); )*
+                self.settle();
+            }
+        };
+        after_fns.push(quote! {
+            #[doc = #doc]
+            #[inline]
+            pub fn #after_fn(&mut self) {
+                #body
             }
         });
     }
@@ -631,12 +745,13 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     #kernel::Component::schedule(c, &mut ctx);
                 },
             };
+            let after_fn = format_ident!("route_after_{}", inst);
             members.push(quote! {
                 {
                     let (c, mut ctx) = self.#inst.split(&mut self.bus);
                     #call
                 }
-                self.propagate();
+                self.#after_fn();
                 after(self, #label);
             });
         }
@@ -652,7 +767,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 <_ as #kernel::svc::RateGroupService>::record(
                     c, &mut ctx, group, elapsed, #div * Self::BASE_PERIOD_US * 1000,
                 );
-                self.propagate();
+                self.settle();
             }
             group += 1;
         });
@@ -682,6 +797,8 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
             #(#fb_fields)*
             /// The deployment's bus.
             pub bus: #kernel::Bus,
+            /// Something was delivered to the dispatcher since the services last ran.
+            __svc_pending: bool,
             /// Rate-group ticks so far.
             pub ticks: u64,
             /// Measures execution time in nanoseconds (a constant 0 by default, so that
@@ -761,6 +878,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     #(#insts: #kernel::component::Slot::new(#insts, #bases),)*
                     #(#fb_inits)*
                     bus: #kernel::Bus::new(),
+                    __svc_pending: false,
                     ticks: 0,
                     timer: || 0,
                 }
@@ -821,16 +939,30 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 self.ticks = k + 1;
             }
 
-            /// Delivers what the feedback connections latched during the previous cycle.
-            #[allow(unused_mut)]
+            /// Delivers what the feedback connections latched during the previous cycle,
+            /// each connection's messages routed onward before the next connection's.
             fn deliver_feedback(&mut self) {
-                let mut delivered = false;
                 #(#fb_deliver)*
-                // Route what the handlers sent (nothing to do on a cycle without feedback).
-                if delivered {
+            }
+
+            /// Runs the services if anything waits for them (events, responses, parameter
+            /// updates, commands at the dispatcher, a telemetry packing that is due);
+            /// otherwise nothing (the common case after a control member).
+            #[inline]
+            pub fn settle(&mut self) {
+                if self.__svc_pending
+                    || !self.bus.events.is_empty()
+                    || !self.bus.responses.is_empty()
+                    || !self.bus.params.is_empty()
+                    || <_ as #kernel::svc::TelemetryService>::wants_pack(&self.#tlmchan.comp)
+                {
                     self.propagate();
                 }
             }
+
+            #(#after_fns)*
+
+            #(#route_fns)*
 
             /// Hands a command to the dispatcher as if it came in on the dispatcher's
             /// input port `port` (0: the ground), and routes everything that follows.
@@ -846,6 +978,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
 
             /// Routes until nothing moves (bounded by the routing-pass limit).
             pub fn propagate(&mut self) {
+                self.__svc_pending = false;
                 for _ in 0..#kernel::topology::MAX_ROUTING_PASSES {
                     let before = self.bus.activity;
                     let moved = self.route_ports() | self.route_services();
@@ -855,6 +988,8 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     }
                 }
                 self.bus.drops.routing_bound = self.bus.drops.routing_bound.saturating_add(1);
+                // Commands may still wait at the dispatcher: look again after the next member.
+                self.__svc_pending = true;
             }
 
             fn route_ports(&mut self) -> bool {

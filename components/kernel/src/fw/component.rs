@@ -23,8 +23,105 @@ pub type PortNum = usize;
 /// Capacity of each component's outbox (messages sent between two routings).
 pub const OUTBOX_CAPACITY: usize = 16;
 
-/// The outbox holding a component's output-port messages until the topology routes them.
-pub type Outbox<O> = Queue<O, OUTBOX_CAPACITY>;
+/// The outbox holding a component's output-port messages until the topology routes them:
+/// a linear buffer (the topology reads every message in place, by reference, and then
+/// clears it: a large message is copied once, into the outbox, and never out of it).
+/// Overflow is refused and counted.
+#[derive(Debug)]
+pub struct Outbox<O> {
+    items: heapless::Vec<O, OUTBOX_CAPACITY>,
+    dropped: u32,
+    high_water: u16,
+}
+
+impl<O> Default for Outbox<O> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<O> Outbox<O> {
+    /// An empty outbox.
+    pub const fn new() -> Self {
+        Self {
+            items: heapless::Vec::new(),
+            dropped: 0,
+            high_water: 0,
+        }
+    }
+
+    /// Appends a message; `false` (and counted) if the outbox is full.
+    #[inline]
+    pub fn push(&mut self, item: O) -> bool {
+        match self.items.push(item) {
+            Ok(()) => {
+                let len = u16::try_from(self.items.len()).unwrap_or(u16::MAX);
+                if len > self.high_water {
+                    self.high_water = len;
+                }
+                true
+            }
+            Err(_) => {
+                self.dropped = self.dropped.saturating_add(1);
+                false
+            }
+        }
+    }
+
+    /// Takes the oldest message out (tests and tools; the topology reads in place with
+    /// [`as_slice`](Self::as_slice) and then [`clear`](Self::clear)s).
+    pub fn pop(&mut self) -> Option<O> {
+        if self.items.is_empty() {
+            None
+        } else {
+            Some(self.items.remove(0))
+        }
+    }
+
+    /// The messages waiting, oldest first.
+    #[inline(always)]
+    pub fn as_slice(&self) -> &[O] {
+        &self.items
+    }
+
+    /// Forgets every message (after they were routed).
+    #[inline(always)]
+    pub fn clear(&mut self) {
+        self.items.clear();
+    }
+
+    /// Messages waiting.
+    #[inline(always)]
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// True when no message waits.
+    #[inline(always)]
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// The capacity.
+    pub const fn capacity(&self) -> usize {
+        OUTBOX_CAPACITY
+    }
+
+    /// Messages refused because the outbox was full.
+    pub fn dropped(&self) -> u32 {
+        self.dropped
+    }
+
+    /// The most messages it ever held at once.
+    pub fn high_water(&self) -> usize {
+        usize::from(self.high_water)
+    }
+
+    /// The messages waiting, oldest first.
+    pub fn iter(&self) -> impl Iterator<Item = &O> {
+        self.items.iter()
+    }
+}
 
 /// How a component runs, as in F Prime.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -4,6 +4,7 @@
 //! the bus. `no_std` and allocation-free; the services (`svc`) are built on it.
 
 pub mod bus;
+pub mod codec;
 pub mod component;
 pub mod defs;
 mod macros;

@@ -1,6 +1,7 @@
 //! The packets that cross the ground link: commands up; responses, events and telemetry
 //! down. Each is postcard-encoded behind a header (version, packet type, sequence number,
-//! time) and followed by a CRC32. Decoding any byte string yields a packet or a typed
+//! time) and followed by a CRC32 (written and read by [`crate::codec`]'s straight-line
+//! code, byte for byte postcard's encoding of the serde derives). Decoding any byte string yields a packet or a typed
 //! [`PacketError`]; it never panics.
 
 use crate::bus::{CmdResponse, EventRecord};
@@ -210,9 +211,7 @@ impl Packet {
 
     /// Encodes into `buf`; returns the number of bytes written (CRC included).
     pub fn encode(&self, buf: &mut [u8]) -> Result<usize, PacketError> {
-        let n = postcard::to_slice(self, buf)
-            .map_err(|_| PacketError::BufferFull)?
-            .len();
+        let n = crate::codec::encode(self, buf).map_err(|_| PacketError::BufferFull)?;
         let crc = CRC
             .checksum(buf.get(..n).ok_or(PacketError::BufferFull)?)
             .to_le_bytes();
@@ -243,9 +242,8 @@ impl Packet {
             Some(&v) => return Err(PacketError::BadVersion(v)),
             None => return Err(PacketError::Format),
         }
-        let mut de = postcard::Deserializer::from_bytes(data);
-        let p = Packet::deserialize(&mut de).map_err(|_| PacketError::Format)?;
-        if !de.finalize().map_err(|_| PacketError::Format)?.is_empty() {
+        let (p, rest) = crate::codec::decode(data).map_err(|_| PacketError::Format)?;
+        if !rest.is_empty() {
             return Err(PacketError::Format);
         }
         if p.header.kind != p.body.kind() {

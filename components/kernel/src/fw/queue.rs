@@ -7,6 +7,8 @@ use heapless::Deque;
 #[derive(Debug)]
 pub struct Queue<T, const N: usize> {
     items: Deque<T, N>,
+    /// The number of items, kept beside the deque (an emptiness test is one load).
+    len: usize,
     dropped: u32,
     high_water: u16,
 }
@@ -22,6 +24,7 @@ impl<T, const N: usize> Queue<T, N> {
     pub const fn new() -> Self {
         Self {
             items: Deque::new(),
+            len: 0,
             dropped: 0,
             high_water: 0,
         }
@@ -31,7 +34,8 @@ impl<T, const N: usize> Queue<T, N> {
     pub fn push(&mut self, item: T) -> bool {
         match self.items.push_back(item) {
             Ok(()) => {
-                let len = u16::try_from(self.items.len()).unwrap_or(u16::MAX);
+                self.len += 1;
+                let len = u16::try_from(self.len).unwrap_or(u16::MAX);
                 self.high_water = self.high_water.max(len);
                 true
             }
@@ -44,17 +48,21 @@ impl<T, const N: usize> Queue<T, N> {
 
     /// Removes the oldest item.
     pub fn pop(&mut self) -> Option<T> {
-        self.items.pop_front()
+        let item = self.items.pop_front();
+        if item.is_some() {
+            self.len -= 1;
+        }
+        item
     }
 
     /// The number of items waiting.
     pub fn len(&self) -> usize {
-        self.items.len()
+        self.len
     }
 
     /// True when nothing is waiting.
     pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
+        self.len == 0
     }
 
     /// The capacity.
