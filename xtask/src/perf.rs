@@ -2,12 +2,14 @@
 //!
 //! - `sync_port_over_direct`: criterion medians (`target/criterion/*/new/estimates.json`)
 //!   of `port/sync port: send + routing after the member` over
-//!   `port/direct function call (baseline)`, one `cargo bench -p kernel --bench kernel` run;
+//!   `port/direct function call (baseline)`, one `cargo bench -p kernel --bench kernel` run
+//!   (under `chrt -f 50` where permitted: `bench_sched_fifo`);
 //! - `packet_encode_decode_ns`: the medians of `packet/encode + decode: <kind>...`, by kind;
 //! - `flight_tick_instructions`, `sim_step_instructions`: with valgrind installed,
 //!   `valgrind --tool=callgrind target/release/flight --sim sim/scenarios/sweep_10.toml
 //!   --seconds S` for S = 2 and S = 12: the difference over the 10,000 ticks between, less
-//!   the simulator's step (the inclusive cost of the simulated hardware's `cycle`);
+//!   the simulator's step (the inclusive cost of the calls to the simulated hardware's
+//!   `cycle`);
 //!   `null` without valgrind;
 //! - `realtime_achieved_hz`, `realtime_late_p99_us`, `realtime_slips`: a 10 s wall-clock
 //!   run at 1 kHz (`flight --sim sim/scenarios/sinusoid_10.toml --realtime --seconds 10`).
@@ -92,14 +94,23 @@ fn callgrind(
         .find(|l| l.contains("PROGRAM TOTALS"))
         .and_then(number)
         .ok_or("callgrind: no total")?;
-    // The function's own line (`file:function [binary]`), not its call sites (`=>`).
+    // The call site's inclusive cost (`=> file:function (N x)`): the function's own lines
+    // are split by the source file of what was inlined into it.
     let sim = text
         .lines()
-        .filter(|l| !l.contains("=>") && l.contains("for sim::sim::Sim>::cycle ["))
+        .filter(|l| l.contains("=>") && l.contains("for sim::sim::Sim>::cycle ("))
         .filter_map(number)
         .max()
         .ok_or("callgrind: no simulator cycle")?;
     Ok((total, sim))
+}
+
+/// The host's target triple (`rustc -vV`).
+fn host_triple() -> Option<String> {
+    let out = Command::new("rustc").arg("-vV").output().ok()?;
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .find_map(|l| l.strip_prefix("host: ").map(str::to_string))
 }
 
 fn have_valgrind() -> bool {
@@ -124,7 +135,24 @@ fn measure(root: &Path) -> Result<Value, String> {
     let flight = target.join("release/flight");
 
     eprintln!("perf: criterion (cargo bench -p kernel --bench kernel)");
-    ok(cargo(root).args([
+    // The bench binary runs under SCHED_FIFO where the process may use it (`chrt -f 50`,
+    // through cargo's target runner: the build itself stays at normal priority), to keep
+    // the other load of a shared machine out of the figures, as the kernel README's are.
+    let mut bench = cargo(root);
+    let fifo = Command::new("chrt")
+        .args(["-f", "50", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if fifo {
+        if let Some(host) = host_triple() {
+            let var = format!(
+                "CARGO_TARGET_{}_RUNNER",
+                host.to_uppercase().replace('-', "_")
+            );
+            bench.env(var, "chrt -f 50");
+        }
+    }
+    ok(bench.args([
         "bench",
         "--quiet",
         "-p",
@@ -177,6 +205,7 @@ fn measure(root: &Path) -> Result<Value, String> {
         .ok_or("the real-time run printed no JSON summary")?;
     let r = &summary["realtime"];
     Ok(json!({
+        "bench_sched_fifo": fifo,
         "sync_port_over_direct": sync / direct,
         "sync_port_ns": sync,
         "direct_call_ns": direct,

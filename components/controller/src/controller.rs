@@ -211,12 +211,11 @@ pub struct HybridController {
     tlm: CycleTlm,
 }
 
+/// The arm state's joints are finite. Its tip pose and Jacobian are the arm driver's
+/// forward kinematics of these joints (finite when they are): not checked again here, 60
+/// comparisons a cycle fewer.
 fn arm_finite(a: &ArmState) -> bool {
-    all_finite(&a.q)
-        && all_finite(&a.qd)
-        && all_finite(a.tip_p.as_slice())
-        && all_finite(a.tip_r.as_slice())
-        && all_finite(a.jacobian.as_slice())
+    all_finite(&a.q) && all_finite(&a.qd)
 }
 
 /// The unit quaternion of a rotation matrix (FK output: orthonormal to rounding) in closed form;

@@ -515,12 +515,15 @@ fn packets(c: &mut Criterion) {
         let n = p.encode(&mut buf).unwrap();
         g.bench_function(format!("encode + decode: {name}, {n} bytes"), |b| {
             let mut buf = [0u8; MAX_PACKET];
+            // Decoded in place (`decode_from`) into a packet kept across packets.
+            let m = p.encode(&mut buf).unwrap();
+            let mut q = Packet::decode(&buf[..m]).unwrap();
             b.iter(|| {
                 let n = black_box(p).encode(&mut buf).unwrap();
-                let q = Packet::decode(black_box(&buf[..n])).unwrap();
-                // Used in place, as the deframer does (not moved out of the loop).
+                q.decode_from(black_box(&buf[..n])).unwrap();
                 black_box(&q);
             });
+            assert_eq!(&q, p);
         });
     }
     g.finish();

@@ -469,8 +469,7 @@ proptest! {
         let mut buf = [0u8; 1024];
         let n = kernel::codec::encode(&p, &mut buf).unwrap();
         prop_assert_eq!(&buf[..n], &postcard_bytes(&p)[..]);
-        let (q, rest) = kernel::codec::decode(&buf[..n]).unwrap();
-        prop_assert!(rest.is_empty());
+        let q = kernel::codec::decode(&buf[..n]).unwrap();
         prop_assert_eq!(postcard_bytes(&q), postcard_bytes(&p));
     }
 
@@ -489,8 +488,9 @@ proptest! {
             1 => { let k = cut.index(b.len() + 1); b.truncate(k); }
             _ => b = junk,
         }
-        let ours = kernel::codec::decode(&b).ok().map(|(q, rest)| (postcard_bytes(&q), rest.len()));
-        let theirs = postcard_decode(&b).map(|(q, rest)| (postcard_bytes(&q), rest));
+        // Exactly the bytes of one packet (postcard: decoded, nothing left over).
+        let ours = kernel::codec::decode(&b).ok().map(|q| postcard_bytes(&q));
+        let theirs = postcard_decode(&b).filter(|(_, rest)| *rest == 0).map(|(q, _)| postcard_bytes(&q));
         prop_assert_eq!(ours, theirs);
     }
 }
@@ -498,18 +498,19 @@ proptest! {
 #[test]
 fn over_long_and_overflowing_varints_are_refused_as_postcard_refuses_them() {
     // Header: version 1, kind Command (index 0), then the sequence number as a varint.
-    for seq in [
-        &[0x80, 0x80, 0x80, 0x80, 0x10][..], // u32 overflow in the fifth byte
-        &[0x80, 0x80, 0x80, 0x80, 0x80, 0x00], // six bytes
-        &[0xff, 0xff, 0xff, 0xff, 0x0f],     // u32::MAX: fine
+    for (seq, valid) in [
+        (&[0x80, 0x80, 0x80, 0x80, 0x10][..], false), // u32 overflow in the fifth byte
+        (&[0x80, 0x80, 0x80, 0x80, 0x80, 0x00], false), // six bytes
+        (&[0xff, 0xff, 0xff, 0xff, 0x0f], true),      // u32::MAX: fine
     ] {
         let mut b = vec![1u8, 0];
         b.extend_from_slice(seq);
         b.extend_from_slice(&[1, 0, 0, 0, 0, 0, 0]); // time, body: command 0, 0, no args
-        let ours = kernel::codec::decode(&b)
-            .ok()
-            .map(|(q, r)| (postcard_bytes(&q), r.len()));
-        let theirs = postcard_decode(&b).map(|(q, r)| (postcard_bytes(&q), r));
+        let ours = kernel::codec::decode(&b).ok().map(|q| postcard_bytes(&q));
+        let theirs = postcard_decode(&b)
+            .filter(|(_, r)| *r == 0)
+            .map(|(q, _)| postcard_bytes(&q));
         assert_eq!(ours, theirs, "{seq:x?}");
+        assert_eq!(ours.is_some(), valid, "{seq:x?}");
     }
 }

@@ -223,6 +223,13 @@ impl<'a> Reader<'a> {
     /// `max`th (postcard's rule: no overflow, no over-long form).
     #[inline(always)]
     fn varint(&mut self, max: u32, last: u8) -> R<u64> {
+        // Most varints are one byte (ids below 128, variant indices, short lengths).
+        if let Some((&b, rest)) = self.rest.split_first() {
+            if b < 0x80 {
+                self.rest = rest;
+                return Ok(u64::from(b));
+            }
+        }
         let mut out = 0u64;
         for i in 0..max {
             let b = self.byte()?;
@@ -270,6 +277,7 @@ impl<'a> Reader<'a> {
         ((n >> 1) as i64) ^ (-((n & 1) as i64))
     }
 
+    #[inline(always)]
     fn time(&mut self) -> R<Time> {
         let base = match self.variant(3)? {
             0 => TimeBase::None,
@@ -285,6 +293,7 @@ impl<'a> Reader<'a> {
         })
     }
 
+    #[inline(always)]
     fn f64(&mut self) -> R<f64> {
         let b = self.take(8)?;
         Ok(f64::from_le_bytes(b.try_into().map_err(|_| CodecError)?))
@@ -292,6 +301,7 @@ impl<'a> Reader<'a> {
 
     // An i8 is read as its byte, as postcard does.
     #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+    #[inline(always)]
     fn value(&mut self) -> R<Value> {
         Ok(match self.variant(11)? {
             0 => match self.byte()? {
@@ -357,9 +367,30 @@ const KINDS: [PacketKind; 5] = [
     PacketKind::Data,
 ];
 
-/// Decodes a packet from the start of `bytes` as postcard would; returns it and the bytes
-/// after it.
-pub fn decode(bytes: &[u8]) -> Result<(Packet, &[u8]), CodecError> {
+/// Decodes a packet from exactly `bytes` as postcard would (bytes left over are an
+/// error). See [`decode_into`], which [`Packet::decode_into`] uses: no packet is moved.
+pub fn decode(bytes: &[u8]) -> Result<Packet, CodecError> {
+    let mut p = Packet {
+        header: Header {
+            version: 0,
+            kind: PacketKind::Response,
+            seq: 0,
+            time: Time::default(),
+        },
+        body: Body::Response(CmdResponse {
+            opcode: 0,
+            seq: 0,
+            status: CmdStatus::Ok,
+        }),
+    };
+    decode_into(bytes, &mut p)?;
+    Ok(p)
+}
+
+/// Decodes a packet from exactly `bytes` into `p`, in place: a telemetry packet is several
+/// kilobytes, and a decode that returned it would copy it (twice, through a `Result`).
+/// On an error `p` holds whatever was decoded so far.
+pub fn decode_into(bytes: &[u8], p: &mut Packet) -> Result<(), CodecError> {
     let mut r = Reader { rest: bytes };
     let version = r.byte()?;
     let kind = *KINDS
@@ -367,29 +398,29 @@ pub fn decode(bytes: &[u8]) -> Result<(Packet, &[u8]), CodecError> {
         .ok_or(CodecError)?;
     let seq = r.u32()?;
     let time = r.time()?;
-    let header = Header {
+    p.header = Header {
         version,
         kind,
         seq,
         time,
     };
-    let body = match r.variant(5)? {
+    match r.variant(5)? {
         0 => {
             let opcode = r.u32()?;
             let seq = r.u32()?;
             let args = r.byte_vec()?;
-            Body::Command(CommandPacket { opcode, seq, args })
+            p.body = Body::Command(CommandPacket { opcode, seq, args });
         }
         1 => {
             let opcode = r.u32()?;
             let seq = r.u32()?;
             let i = usize::try_from(r.variant(6)?).map_err(|_| CodecError)?;
             let status = *STATUSES.get(i).ok_or(CodecError)?;
-            Body::Response(CmdResponse {
+            p.body = Body::Response(CmdResponse {
                 opcode,
                 seq,
                 status,
-            })
+            });
         }
         2 => {
             let id = r.u32()?;
@@ -403,37 +434,52 @@ pub fn decode(bytes: &[u8]) -> Result<(Packet, &[u8]), CodecError> {
                 let v = r.value()?;
                 args.push(v).map_err(|_| CodecError)?;
             }
-            Body::Event(EventRecord {
+            p.body = Body::Event(EventRecord {
                 id,
                 severity,
                 time,
                 args,
-            })
+            });
         }
         3 => {
             let n = r.len()?;
-            let mut t = TlmPacket::default();
+            // Reuse a telemetry body in place; else make an empty one.
+            match &mut p.body {
+                Body::Telemetry(t) => t.entries.clear(),
+                other => *other = Body::Telemetry(TlmPacket::default()),
+            }
+            let Body::Telemetry(t) = &mut p.body else {
+                return Err(CodecError);
+            };
             for _ in 0..n.min(crate::packet::MAX_TLM_ENTRIES as u64 + 1) {
                 let id = r.u32()?;
                 let time = r.time()?;
                 let m = r.len()?;
-                let mut value = TlmValue::new();
+                // The entry is made in its place in the packet and filled there.
+                t.entries
+                    .push(TlmEntry {
+                        id,
+                        time,
+                        value: TlmValue::new(),
+                    })
+                    .map_err(|_| CodecError)?;
+                let value = &mut t.entries.last_mut().ok_or(CodecError)?.value;
                 for _ in 0..m.min(crate::tlm::MAX_TLM_SCALARS as u64 + 1) {
                     if !value.push(r.value()?) {
                         return Err(CodecError);
                     }
                 }
-                t.entries
-                    .push(TlmEntry { id, time, value })
-                    .map_err(|_| CodecError)?;
             }
-            Body::Telemetry(t)
         }
         _ => {
             let port = r.byte()?;
             let bytes = r.byte_vec()?;
-            Body::Data(DataPacket { port, bytes })
+            p.body = Body::Data(DataPacket { port, bytes });
         }
-    };
-    Ok((Packet { header, body }, r.rest))
+    }
+    if r.rest.is_empty() {
+        Ok(())
+    } else {
+        Err(CodecError)
+    }
 }

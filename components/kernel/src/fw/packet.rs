@@ -18,10 +18,13 @@ pub const MAX_CMD_ARGS: usize = 64;
 /// The most channel values in one telemetry packet.
 pub const MAX_TLM_ENTRIES: usize = 24;
 
-/// Slice-by-16 tables (16 KiB, built at compile time): several times faster than the
-/// byte-wise default on the link's hot path. A `static`, so the tables exist once.
-static CRC: crc::Crc<u32, crc::Table<16>> =
-    crc::Crc::<u32, crc::Table<16>>::new(&crc::CRC_32_ISO_HDLC);
+/// The packet CRC: CRC-32/ISO-HDLC (the zlib and Ethernet CRC-32), computed with the
+/// carry-less multiply instructions where the processor has them (checked at run time with
+/// `std`), else with tables.
+#[inline]
+fn crc32(bytes: &[u8]) -> u32 {
+    crc32fast::hash(bytes)
+}
 
 /// The type of a packet, in its header.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -212,9 +215,7 @@ impl Packet {
     /// Encodes into `buf`; returns the number of bytes written (CRC included).
     pub fn encode(&self, buf: &mut [u8]) -> Result<usize, PacketError> {
         let n = crate::codec::encode(self, buf).map_err(|_| PacketError::BufferFull)?;
-        let crc = CRC
-            .checksum(buf.get(..n).ok_or(PacketError::BufferFull)?)
-            .to_le_bytes();
+        let crc = crc32(buf.get(..n).ok_or(PacketError::BufferFull)?).to_le_bytes();
         let end = n + 4;
         if end > MAX_PACKET {
             return Err(PacketError::TooLong);
@@ -227,13 +228,30 @@ impl Packet {
 
     /// Decodes one packet from exactly `bytes`.
     pub fn decode(bytes: &[u8]) -> Result<Self, PacketError> {
+        let mut p = Self::new(
+            0,
+            Time::default(),
+            Body::Response(CmdResponse {
+                opcode: 0,
+                seq: 0,
+                status: crate::defs::CmdStatus::Ok,
+            }),
+        );
+        p.decode_from(bytes)?;
+        Ok(p)
+    }
+
+    /// Decodes one packet from exactly `bytes` into `self`, in place (no copy of the
+    /// packet: what the deframer and the ground do with a packet they keep). On an error
+    /// `self` holds whatever was decoded so far.
+    pub fn decode_from(&mut self, bytes: &[u8]) -> Result<(), PacketError> {
         if bytes.len() > MAX_PACKET {
             return Err(PacketError::TooLong);
         }
         let split = bytes.len().checked_sub(4).ok_or(PacketError::TooShort)?;
         let (data, crc) = bytes.split_at(split);
         let want = u32::from_le_bytes(crc.try_into().map_err(|_| PacketError::TooShort)?);
-        if CRC.checksum(data) != want {
+        if crc32(data) != want {
             return Err(PacketError::BadCrc);
         }
         // The version is the first byte (postcard encodes a u8 as itself).
@@ -242,13 +260,10 @@ impl Packet {
             Some(&v) => return Err(PacketError::BadVersion(v)),
             None => return Err(PacketError::Format),
         }
-        let (p, rest) = crate::codec::decode(data).map_err(|_| PacketError::Format)?;
-        if !rest.is_empty() {
-            return Err(PacketError::Format);
-        }
-        if p.header.kind != p.body.kind() {
+        crate::codec::decode_into(data, self).map_err(|_| PacketError::Format)?;
+        if self.header.kind != self.body.kind() {
             return Err(PacketError::KindMismatch);
         }
-        Ok(p)
+        Ok(())
     }
 }
