@@ -761,6 +761,7 @@ pub fn run(options: Options) -> Result<serde_json::Value, String> {
             "slips": st.slips,
             "late_p50_us": st.late_percentile_us(0.5),
             "late_p99_us": st.late_percentile_us(0.99),
+            "late_max_us": st.max_late_ns / 1000,
         });
     }
     Ok(s)
