@@ -13,7 +13,7 @@ use crate::packet::{
 };
 use crate::time::{Time, TimeBase};
 use crate::tlm::TlmValue;
-use crate::value::Value;
+use crate::value::{Value, ValueType};
 
 /// The codec ran out of room (writing) or of bytes, or met bytes that are not a packet
 /// (reading).
@@ -77,6 +77,27 @@ impl Writer<'_> {
         self.byte(t.base as u8)?;
         self.varint(u64::from(t.seconds))?;
         self.varint(u64::from(t.micros))
+    }
+
+    /// A scalar given as its type and bits ([`Value::to_bits`]): the same bytes as
+    /// [`value`](Self::value) of [`Value::from_bits`].
+    // The bits hold the scalar in their low bits (signed ones sign-extended).
+    #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+    #[inline(always)]
+    fn raw(&mut self, ty: ValueType, b: u64) -> R<()> {
+        self.byte(ty as u8)?;
+        match ty {
+            ValueType::Bool => self.byte(u8::from(b & 1 != 0)),
+            ValueType::U8 | ValueType::I8 => self.byte(b as u8),
+            ValueType::U16 => self.varint(b & 0xffff),
+            ValueType::U32 => self.varint(b & 0xffff_ffff),
+            ValueType::U64 => self.varint(b),
+            ValueType::I16 => self.zigzag(i64::from(b as i16)),
+            ValueType::I32 => self.zigzag(i64::from(b as i32)),
+            ValueType::I64 => self.zigzag(b as i64),
+            ValueType::F32 => self.bytes(&(b as u32).to_le_bytes()),
+            ValueType::F64 => self.bytes(&b.to_le_bytes()),
+        }
     }
 
     // An i8 is written as its byte, as postcard does.
@@ -180,9 +201,10 @@ pub fn encode(p: &Packet, buf: &mut [u8]) -> Result<usize, CodecError> {
             for e in &t.entries {
                 w.varint(u64::from(e.id))?;
                 w.time(&e.time)?;
-                w.len(e.value.len())?;
-                for v in e.value.iter() {
-                    w.value(&v)?;
+                let (tys, bits) = e.value.raw();
+                w.len(tys.len())?;
+                for (&ty, &b) in tys.iter().zip(bits) {
+                    w.raw(ty, b)?;
                 }
             }
         }
@@ -465,7 +487,8 @@ pub fn decode_into(bytes: &[u8], p: &mut Packet) -> Result<(), CodecError> {
                     .map_err(|_| CodecError)?;
                 let value = &mut t.entries.last_mut().ok_or(CodecError)?.value;
                 for _ in 0..m.min(crate::tlm::MAX_TLM_SCALARS as u64 + 1) {
-                    if !value.push(r.value()?) {
+                    let v = r.value()?;
+                    if !value.push_raw(v.ty(), v.to_bits()) {
                         return Err(CodecError);
                     }
                 }

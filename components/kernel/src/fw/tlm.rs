@@ -234,6 +234,32 @@ impl TlmValue {
         }
     }
 
+    /// The scalars' types and bits (see [`Value::to_bits`]), for the packet codec.
+    #[inline(always)]
+    pub(crate) fn raw(&self) -> (&[ValueType], &[u64]) {
+        let n = self.len();
+        (
+            self.tys.get(..n).unwrap_or(&[]),
+            self.bits.get(..n).unwrap_or(&[]),
+        )
+    }
+
+    /// Appends a scalar given as its type and bits (see [`Value::from_bits`]); false when
+    /// already full.
+    #[inline(always)]
+    pub(crate) fn push_raw(&mut self, ty: ValueType, bits: u64) -> bool {
+        let i = self.len();
+        match (self.tys.get_mut(i), self.bits.get_mut(i)) {
+            (Some(t), Some(b)) => {
+                *t = ty;
+                *b = bits;
+                self.len += 1;
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// The `i`-th scalar.
     #[inline]
     pub fn get(&self, i: usize) -> Option<Value> {
