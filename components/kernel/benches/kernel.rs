@@ -239,17 +239,33 @@ fn ports(c: &mut Criterion) {
             c.on_value(&mut ctx, 0, &black_box(3));
         });
     });
-    g.bench_function("sync port: send + topology routing pass", |b| {
+    g.bench_function("sync port: send + routing after the member", |b| {
+        // What the schedule does after `src` runs: its outbox, what that made `dst` send,
+        // and the services only if anything waits for them.
         let mut p = pair();
         b.iter(|| {
             {
                 let (_, mut ctx) = p.src.split(&mut p.bus);
                 ctx.send(SrcOut::Sync(0, black_box(3)));
             }
-            p.propagate();
+            p.route_after_src();
         });
         assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
     });
+    g.bench_function(
+        "sync port: send + full routing (every outbox and service)",
+        |b| {
+            let mut p = pair();
+            b.iter(|| {
+                {
+                    let (_, mut ctx) = p.src.split(&mut p.bus);
+                    ctx.send(SrcOut::Sync(0, black_box(3)));
+                }
+                p.propagate();
+            });
+            assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+        },
+    );
     g.throughput(criterion::Throughput::Elements(16));
     g.bench_function(
         "sync port: 16 sends + one routing pass (per 16 calls)",
@@ -499,12 +515,15 @@ fn packets(c: &mut Criterion) {
         let n = p.encode(&mut buf).unwrap();
         g.bench_function(format!("encode + decode: {name}, {n} bytes"), |b| {
             let mut buf = [0u8; MAX_PACKET];
+            // Decoded in place (`decode_from`) into a packet kept across packets.
+            let m = p.encode(&mut buf).unwrap();
+            let mut q = Packet::decode(&buf[..m]).unwrap();
             b.iter(|| {
                 let n = black_box(p).encode(&mut buf).unwrap();
-                let q = Packet::decode(black_box(&buf[..n])).unwrap();
-                // Used in place, as the deframer does (not moved out of the loop).
+                q.decode_from(black_box(&buf[..n])).unwrap();
                 black_box(&q);
             });
+            assert_eq!(&q, p);
         });
     }
     g.finish();
