@@ -103,7 +103,7 @@ fn commands_get_each_status_with_its_exit_code_and_arrive_when_announced() {
     // It was dispatched on board when the tool said it would reach the robot.
     let expected = r.expected_on_board_s.unwrap();
     let dispatched = s
-        .events_named("cmd_disp.DISPATCHED")
+        .events_named("cmd_disp.OpCodeDispatched")
         .last()
         .map(|e| e.time_s)
         .unwrap();
