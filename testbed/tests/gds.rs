@@ -174,16 +174,20 @@ fn the_f_prime_gds_commands_and_monitors_the_flight_software() {
             let e = read(&events);
             e.contains(&format!("opcode {noop} completed"))
                 && e.contains(&format!("opcode {set_force} completed"))
-                && e.contains("ctrl.FORCE_SET")
+                && e
+                    .lines()
+                    .any(|l| l.contains(",ctrl.FORCE_SET,") && l.contains("12.5"))
         },
     );
     let e = read(&events);
     assert!(e.contains("cmd_disp.OpCodeDispatched"), "{e}");
     assert!(!e.contains("cmd_disp.OpCodeError"), "{e}");
-    let force_set = e.lines().find(|l| l.contains(",ctrl.FORCE_SET,")).unwrap();
+    // The start-up sequence sets the force too (5 N, at about 0.6 s): the one the test sent
+    // is the FORCE_SET with its argument.
     assert!(
-        force_set.contains("12.5"),
-        "the argument went up and came back down: {force_set}"
+        e.lines()
+            .any(|l| l.contains(",ctrl.FORCE_SET,") && l.contains("desired force 12.5 N")),
+        "the argument went up and came back down: {e}"
     );
     wait_for("fp_deframer.COMMANDS counting the commands", 30, || {
         read(&channels)
