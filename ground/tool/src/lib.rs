@@ -6,8 +6,15 @@
 //! - [`client`]: commands by name, downlink frames authenticated and decoded into JSON.
 //! - [`delay`]: the delay line (delay, jitter, loss, duplication, reordering), in process
 //!   or as `ground relay`.
+//! - [`state`]: the ground's model of the link (latest values, events, command history,
+//!   link statistics, series, the teleoperation view).
+//! - [`monitor`]: the terminal UI drawing a [`state::GroundState`].
+//! - [`plot`]: figures (SVG, PNG) from a log of the link or from a state's series.
 
 pub mod client;
 pub mod delay;
 pub mod keyfile;
+pub mod monitor;
+pub mod plot;
+pub mod state;
 pub mod transport;
