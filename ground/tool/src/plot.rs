@@ -6,7 +6,7 @@
 //! | file | what | series |
 //! |---|---|---|
 //! | `misalignment` | estimated misalignment (with the truth when the test bed sent it) | `reg.ALPHA_E_DEG`, `reg.BETA_E_DEG`, `testbed.TRUE_ALPHA_DEG` |
-//! | `trajectory` | the cutter's depth before and after stiffness compensation (z − F/k) | `ctrl.MEAS_POS.z`, `ctrl.NORMAL_FORCE`, `reg.STIFFNESS_N_PER_M` |
+//! | `trajectory` | the tip's height before and after stiffness compensation: `p.z`, and `(p + (F - f_nom)/k z_c).z` as registration shifts its samples (f_nom = 0, its default) | `arm.TIP_POSE.p.z`, `.q.x`, `.q.y`, `ctrl.NORMAL_FORCE`, `reg.STIFFNESS_N_PER_M` |
 //! | `stiffness` | the estimated stiffness | `reg.STIFFNESS_N_PER_M` |
 //! | `correction` | the correction rate, both axes | `reg.CORR_Y_DEG_S`, `reg.CORR_X_DEG_S` |
 //! | `force` | normal force against its set-point (and the true force when sent) | `ctrl.NORMAL_FORCE`, `ctrl.DESIRED_FORCE`, `testbed.TRUE_NORMAL_N` |
@@ -48,11 +48,13 @@ impl std::error::Error for PlotError {}
 
 /// Every column the figures use (a [`Config::series_filter`] for a state that only
 /// feeds figures).
-pub const COLUMNS: [&str; 11] = [
+pub const COLUMNS: [&str; 13] = [
     "reg.ALPHA_E_DEG",
     "reg.BETA_E_DEG",
     "testbed.TRUE_ALPHA_DEG",
-    "ctrl.MEAS_POS.z",
+    "arm.TIP_POSE.p.z",
+    "arm.TIP_POSE.q.x",
+    "arm.TIP_POSE.q.y",
     "ctrl.NORMAL_FORCE",
     "ctrl.DESIRED_FORCE",
     "testbed.TRUE_NORMAL_N",
@@ -124,6 +126,9 @@ pub fn state_from_log(
     Ok(state)
 }
 
+/// A line's points: (on-board time s, value).
+pub type Points = Vec<(f64, f64)>;
+
 /// One line of a figure: legend and points (on-board s, value).
 struct Line {
     legend: &'static str,
@@ -158,20 +163,33 @@ fn line(legend: &'static str, points: Vec<(f64, f64)>) -> Line {
     Line { legend, points }
 }
 
-fn build(series: &BTreeMap<String, Series>) -> Vec<Figure> {
-    let z = pts(series, "ctrl.MEAS_POS.z", 1e3);
+/// The tip's height (base z, mm) before and after stiffness compensation: measured
+/// `p.z`, and `p.z + (F / k) z_c.z` (registration's shift of a sample to f_nom = 0,
+/// `z_c.z = 1 - 2 (q.x² + q.y²)` from the tip's orientation) wherever a stiffness was
+/// fitted (k > 0).
+pub fn trajectory(series: &BTreeMap<String, Series>) -> (Points, Points) {
+    let z = pts(series, "arm.TIP_POSE.p.z", 1e3);
+    let qx = pts(series, "arm.TIP_POSE.q.x", 1.0);
+    let qy = pts(series, "arm.TIP_POSE.q.y", 1.0);
     let force = pts(series, "ctrl.NORMAL_FORCE", 1.0);
     let k = pts(series, "reg.STIFFNESS_N_PER_M", 1.0);
-    // After compensation: the depth the plate would have without the force's
-    // deflection, z - F/k (mm), where a stiffness was fitted.
-    let compensated: Vec<(f64, f64)> = z
+    let after = z
         .iter()
         .filter_map(|(t, zm)| {
             let kk = at(&k, *t).filter(|k| *k > 0.0)?;
             let f = at(&force, *t)?;
-            Some((*t, zm - f / kk * 1e3))
+            let (x, y) = (at(&qx, *t)?, at(&qy, *t)?);
+            let zc_z = 1.0 - 2.0 * (x * x + y * y);
+            Some((*t, zm + f / kk * zc_z * 1e3))
         })
         .collect();
+    (z, after)
+}
+
+fn build(series: &BTreeMap<String, Series>) -> Vec<Figure> {
+    let force = pts(series, "ctrl.NORMAL_FORCE", 1.0);
+    let k = pts(series, "reg.STIFFNESS_N_PER_M", 1.0);
+    let (z, compensated) = trajectory(series);
     vec![
         Figure {
             stem: "misalignment",
@@ -194,11 +212,11 @@ fn build(series: &BTreeMap<String, Series>) -> Vec<Figure> {
         },
         Figure {
             stem: "trajectory",
-            title: "Cutter depth before and after stiffness compensation",
-            y_label: "tip z (mm)",
+            title: "Cutter trajectory before and after stiffness compensation",
+            y_label: "tip z, base frame (mm)",
             lines: vec![
-                line("measured z (before)", z),
-                line("z - F/k (after compensation)", compensated),
+                line("measured (before)", z),
+                line("shifted by F/k along z_c (after)", compensated),
             ],
         },
         Figure {
@@ -320,7 +338,27 @@ fn render_svg(fig: &Figure) -> Result<String, PlotError> {
 pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, PlotError> {
     use resvg::{tiny_skia, usvg};
     let mut opt = usvg::Options::default();
-    opt.fontdb_mut().load_system_fonts();
+    let db = opt.fontdb_mut();
+    db.load_system_fonts();
+    // The figures ask for `sans-serif`: map it to a family this machine has.
+    let families: Vec<String> = db
+        .faces()
+        .flat_map(|f| f.families.iter().map(|(n, _)| n.clone()))
+        .collect();
+    let pick = [
+        "DejaVu Sans",
+        "Liberation Sans",
+        "Noto Sans",
+        "FreeSans",
+        "Arial",
+    ]
+    .iter()
+    .find(|p| families.iter().any(|f| f == *p))
+    .map(|p| p.to_string())
+    .or_else(|| families.first().cloned());
+    if let Some(f) = pick {
+        db.set_sans_serif_family(f);
+    }
     let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| PlotError::Render(e.to_string()))?;
     let size = tree.size().to_int_size();
     let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())

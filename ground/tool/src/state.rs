@@ -745,6 +745,7 @@ impl GroundState {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
     use kernel::bus::{CmdResponse, EventRecord};

@@ -3,7 +3,8 @@
 //! ```text
 //! ground keygen FILE
 //! ground --link URL --key FILE [--uplink CH] [--downlink CH] cmd NAME [ARG ...] [--timeout S]
-//! ground --link URL --key FILE [--uplink CH] [--downlink CH] monitor --plain [--seconds S]
+//! ground --link URL --key FILE [--uplink CH] [--downlink CH] monitor [--plain] [--seconds S]
+//! ground [--key FILE] plot LOG --out DIR [--downlink CH]
 //! ground --link URL --key FILE [--uplink CH] [--downlink CH] heartbeat [--period S] [--seconds S]
 //! ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S]
 //!        [--loss P] [--dup P] [--reorder P] [--seed N]
@@ -24,7 +25,7 @@ use std::time::{Duration, Instant};
 
 fn usage() -> ! {
     eprintln!(
-        "usage: ground keygen FILE\n       ground --link URL --key FILE cmd NAME [ARG ...]\n       ground --link URL --key FILE monitor --plain [--seconds S]\n       ground --link URL --key FILE heartbeat [--period S] [--seconds S]\n       ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S] [--loss P] [--dup P] [--reorder P] [--seed N]"
+        "usage: ground keygen FILE\n       ground --link URL --key FILE cmd NAME [ARG ...]\n       ground --link URL --key FILE monitor [--plain] [--seconds S]\n       ground [--key FILE] plot LOG --out DIR\n       ground --link URL --key FILE heartbeat [--period S] [--seconds S]\n       ground relay --ground URL --flight URL [--up-delay S] [--down-delay S] [--jitter S] [--loss P] [--dup P] [--reorder P] [--seed N]"
     );
     std::process::exit(2)
 }
@@ -67,6 +68,12 @@ fn main() {
             }
         }
         Some("relay") => relay(rest.get(1..).unwrap_or_default()),
+        Some("plot") => {
+            let k = key.map(|kp| keyfile::load(&kp).unwrap_or_else(|e| fail(e)));
+            if let Err(e) = ground::plot::run(rest.get(1..).unwrap_or_default(), k.as_ref()) {
+                fail(e)
+            }
+        }
         Some(c @ ("cmd" | "monitor" | "heartbeat")) => {
             let (Some(url), Some(kp)) = (link, key) else {
                 fail("cmd and monitor need --link URL and --key FILE")
@@ -74,6 +81,18 @@ fn main() {
             let k = keyfile::load(&kp).unwrap_or_else(|e| fail(e));
             let mut end = LcmEnd::new(&url, &down, &up).unwrap_or_else(|e| fail(e));
             let mut rx = DownlinkReceiver::new(k.clone(), 60.0);
+            if c == "monitor" && !rest.iter().any(|a| a == "--plain") {
+                let seconds = match rest.iter().position(|a| a == "--seconds") {
+                    Some(i) => num(rest.get(i + 1), "--seconds"),
+                    None => f64::INFINITY,
+                };
+                let mut link = ground::monitor::LcmLink::new(end, rx, k, &kp);
+                let mut state = ground::state::GroundState::new();
+                if let Err(e) = ground::monitor::run(&mut link, &mut state, seconds) {
+                    fail(e)
+                }
+                return;
+            }
             if c == "cmd" {
                 cmd(
                     rest.get(1..).unwrap_or_default(),
@@ -191,7 +210,7 @@ fn monitor(args: &[String], end: &mut LcmEnd, rx: &mut DownlinkReceiver) {
         i += 1;
     }
     if !plain {
-        fail("only --plain is supported: JSON lines");
+        fail("monitor: the terminal UI is started from main");
     }
     let t0 = Instant::now();
     let mut next_status = t0 + Duration::from_secs(1);
