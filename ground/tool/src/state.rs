@@ -246,6 +246,15 @@ pub struct TeleopPose {
     pub quat_wxyz: [f64; 4],
 }
 
+impl From<&wam::kinematics::Pose> for TeleopPose {
+    fn from(p: &wam::kinematics::Pose) -> Self {
+        Self {
+            position_m: [p.p.x, p.p.y, p.p.z],
+            quat_wxyz: p.quaternion_wxyz(),
+        }
+    }
+}
+
 /// Where a teleoperation segment is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SegmentState {
@@ -392,6 +401,26 @@ impl GroundState {
                     self.on_reject(r, ground_s);
                 }
             }
+        }
+    }
+
+    /// A downlink frame that the caller authenticated already (its own receiver or
+    /// session), with its decoded packet if any: the header's time tag measures the delay
+    /// against `now_us` (the receiver's Unix clock); the packet goes to
+    /// [`on_packet`](Self::on_packet).
+    pub fn on_accepted_frame(
+        &mut self,
+        bytes: &[u8],
+        packet: Option<&Packet>,
+        now_us: u64,
+        ground_s: f64,
+    ) {
+        let tag = link::frame::parse(bytes, link::Direction::Down)
+            .ok()
+            .map(|(h, _)| h.time_us as f64 * 1e-6);
+        self.on_frame(tag, now_us as f64 * 1e-6, ground_s);
+        if let Some(p) = packet {
+            self.on_packet(p, ground_s);
         }
     }
 
@@ -992,6 +1021,25 @@ mod tests {
         assert!(g.series("ctrl.NORMAL_FORCE").is_none());
         // The latest value is kept regardless of the filter.
         assert!(g.channel("ctrl.NORMAL_FORCE").is_some());
+    }
+
+    #[test]
+    fn a_frame_authenticated_elsewhere_measures_the_delay_and_feeds_its_packet() {
+        let key = link::LinkKey::new([5u8; 32]);
+        let mut buf = [0u8; kernel::packet::MAX_PACKET];
+        let p = tlm(&[("reg.ALPHA_E_DEG", 1.0, scalar(0.5))]);
+        let n = p.encode(&mut buf).unwrap();
+        let mut f = link::FrameBuf::new();
+        link::frame::seal(&key, link::Direction::Down, 1, 2_000_000, &buf[..n], &mut f).unwrap();
+        let mut g = GroundState::new();
+        g.on_accepted_frame(&f, Some(&p), 2_750_000, 9.0);
+        assert!((g.link.one_way_delay_s.unwrap() - 0.75).abs() < 1e-9);
+        assert_eq!(g.link.frames_received, 1);
+        assert_eq!(g.channel("reg.ALPHA_E_DEG").unwrap().value, vec![0.5]);
+        let pose = wam::kinematics::Pose::identity();
+        let tp = TeleopPose::from(&pose);
+        assert_eq!(tp.position_m, [0.0; 3]);
+        assert!((tp.quat_wxyz[0] - 1.0).abs() < 1e-12);
     }
 
     #[test]
