@@ -216,7 +216,10 @@ fn build(series: &BTreeMap<String, Series>) -> Vec<Figure> {
             y_label: "tip z, base frame (mm)",
             lines: vec![
                 line("measured (before)", z),
-                line("shifted by F/k along z_c (after)", compensated),
+                line(
+                    "shifted by F/k along z_c (after; where k was fitted)",
+                    compensated,
+                ),
             ],
         },
         Figure {

@@ -87,16 +87,7 @@ fn state() -> GroundState {
 }
 
 fn render(g: &GroundState, ui: &UiState) -> Vec<String> {
-    let mut t = Terminal::new(TestBackend::new(80, 24)).unwrap();
-    t.draw(|f| monitor::draw(f, g, ui)).unwrap();
-    let buf = t.backend().buffer().clone();
-    (0..buf.area.height)
-        .map(|y| {
-            (0..buf.area.width)
-                .map(|x| buf[(x, y)].symbol().to_string())
-                .collect::<String>()
-        })
-        .collect()
+    monitor::render_lines(g, ui, 80, 24)
 }
 
 fn on(tab: Tab) -> UiState {

@@ -291,6 +291,26 @@ pub fn handle_key(ui: &mut UiState, key: KeyEvent) -> Option<OperatorAction> {
     None
 }
 
+/// The screen as text: `state` drawn into a `width` x `height` buffer, one string per
+/// row (for snapshots, logs and tests; no terminal needed).
+pub fn render_lines(state: &GroundState, ui: &UiState, width: u16, height: u16) -> Vec<String> {
+    let mut t = match ratatui::Terminal::new(ratatui::backend::TestBackend::new(width, height)) {
+        Ok(t) => t,
+        Err(_) => return Vec::new(),
+    };
+    if t.draw(|f| draw(f, state, ui)).is_err() {
+        return Vec::new();
+    }
+    let buf = t.backend().buffer();
+    (0..buf.area.height)
+        .map(|y| {
+            (0..buf.area.width)
+                .map(|x| buf[(x, y)].symbol())
+                .collect::<String>()
+        })
+        .collect()
+}
+
 /// The link under the monitor: it feeds the state and carries out the operator's
 /// actions.
 pub trait MonitorLink {
