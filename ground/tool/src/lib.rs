@@ -13,6 +13,10 @@
 //! - [`log`]: LCM event logs of the link: record, play, export to CSV.
 //! - [`demo`]: the whole system in one process (flight software, simulated robot, delayed
 //!   link, this tool).
+//! - [`state`]: the ground's model of the link (latest values, events, command history,
+//!   link statistics, series, the teleoperation view).
+//! - [`monitor`]: the terminal UI drawing a [`state::GroundState`].
+//! - [`plot`]: figures (SVG, PNG) from a log of the link or from a state's series.
 
 pub use groundlink::{client, delay, keyfile, transport};
 
@@ -20,6 +24,9 @@ pub mod cmd;
 pub mod demo;
 pub mod dict;
 pub mod log;
+pub mod monitor;
+pub mod plot;
 pub mod seq;
 pub mod session;
+pub mod state;
 pub mod teleop;

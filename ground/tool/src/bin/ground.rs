@@ -7,7 +7,8 @@
 //!   cmd NAME [ARG ...] [--at T] [--timeout S]
 //!   seq FILE [--check]
 //!   teleop --script FILE [--timeout S]
-//!   monitor --plain [--seconds S]
+//!   monitor [--plain] [--seconds S]
+//!   plot LOG --out DIR
 //!   log record FILE [--seconds S] | log play FILE [--speed X] | log export-csv FILE --out DIR
 //!   heartbeat [--period S] [--seconds S]
 //!   dictionary                      # the dictionary in use: source, hash, counts
@@ -49,7 +50,8 @@ fn usage() -> ! {
          \x20 cmd NAME [ARG ...] [--at T] [--timeout S]\n\
          \x20 seq FILE [--check]\n\
          \x20 teleop --script FILE [--timeout S]\n\
-         \x20 monitor --plain [--seconds S]\n\
+         \x20 monitor [--plain] [--seconds S]\n\
+         \x20 plot LOG --out DIR\n\
          \x20 log record FILE [--seconds S] | log play FILE [--speed X] | log export-csv FILE --out DIR\n\
          \x20 heartbeat [--period S] [--seconds S]\n\
          \x20 dictionary\n\
@@ -190,11 +192,29 @@ fn main() {
                 json!({"source": d.source, "hash": format!("{:08x}", d.hash), "commands": d.commands.len(), "events": d.events.len(), "channels": d.channels.len()})
             );
         }
+        Some("plot") => {
+            let k = keyfile::load(&g.key_path()).ok();
+            if let Err(e) = ground::plot::run(sub, k.as_ref()) {
+                fail(e)
+            }
+        }
         Some(c @ ("monitor" | "heartbeat")) => {
             let kp = g.key_path();
             let k = keyfile::load(&kp).unwrap_or_else(|e| fail(e));
             let mut end = LcmEnd::new(&g.url(), &g.down, &g.up).unwrap_or_else(|e| fail(e));
             let mut rx = DownlinkReceiver::new(k.clone(), 60.0);
+            if c == "monitor" && !sub.iter().any(|a| a == "--plain") {
+                let seconds = match sub.iter().position(|a| a == "--seconds") {
+                    Some(i) => num(sub.get(i + 1), "--seconds"),
+                    None => f64::INFINITY,
+                };
+                let mut link = ground::monitor::LcmLink::new(end, rx, k, &kp);
+                let mut state = ground::state::GroundState::new();
+                if let Err(e) = ground::monitor::run(&mut link, &mut state, seconds) {
+                    fail(e)
+                }
+                return;
+            }
             if c == "heartbeat" {
                 heartbeat(sub, &k, &kp, &mut end)
             } else {
@@ -439,7 +459,7 @@ fn monitor(args: &[String], end: &mut LcmEnd, rx: &mut DownlinkReceiver) {
         i += 1;
     }
     if !plain {
-        fail("only --plain is supported: JSON lines");
+        fail("monitor: the terminal UI is started from main");
     }
     let t0 = Instant::now();
     let mut next_status = t0 + Duration::from_secs(1);
