@@ -11,8 +11,16 @@ use sim::Scenario;
 use sim::scenario::{ArmSpec, SegmentSpec};
 use testbed::run::Options;
 
-/// The peak force of the calibrated profile is above the controller's default limit (20 N).
-pub const PRELUDE: &str = "R0 ctrl.FORCE_LIMIT_PRM_SET 60\nR0 ctrl.DIG_IN_RING_PRM_SET 6\n";
+/// The start-up commands every run adds: the peak force of the calibrated profile (46 N) is
+/// above the controller's default FORCE_LIMIT (20 N); the dig-in detector's force-ringing
+/// threshold (DIG_IN_RING) is tuned for a constant set-point, and a 21.5 N sinusoid is tracked
+/// with errors of a few newtons; its friction-model margin (DIG_IN_MARGIN, 10 N over
+/// mu f_n + F_c) is tuned near 20 N on an aligned cutter, and at the calibrated 24.5 N on a
+/// plate tilted by 14 deg the normal force's component along x_c (about 6 N) adds to the
+/// friction when the cut runs uphill: the back-and-forth legs of the correction read a
+/// dig-in on the first uphill leg and retracted (the sim's truth: no step through the
+/// blanket), so the margin is 16 N.
+pub const PRELUDE: &str = "R0 ctrl.FORCE_LIMIT_PRM_SET 60\nR0 ctrl.DIG_IN_RING_PRM_SET 6\nR0 ctrl.DIG_IN_MARGIN_PRM_SET 16\n";
 
 /// The Table II angles (deg).
 pub const TABLE2_DEG: [f64; 10] = [2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0];
@@ -75,9 +83,12 @@ fn back_and_forth(v: f64, total_s: f64, leg_s: f64) -> Vec<SegmentSpec> {
     out
 }
 
-/// The operator's speed in the correction experiment (m/s): at 4.6 cm/s on a plate tilted
-/// by 14 deg the surface falls away (or rises) at 1.15 cm/s, faster than today's force loop
-/// follows (approach clamped at 1 cm/s: issue 14 item 1); at 3 cm/s it is 0.75 cm/s.
+/// The operator's speed in Table II and the correction (m/s). With the merged controller
+/// (slope feed-forward, re-acquire) every Table II cut is whole at the sinusoid's 4.8 cm/s
+/// too, but there the 300-sample window spans half the length it does at 3 cm/s (where every
+/// second sample falls below l_min): 4 seeds at 4.8 cm/s gave Table II step errors of rms
+/// 0.061 deg (0.043 at 3 cm/s), and Fig. 10's one cut of 36 s, 1.7 m long at 4.8 cm/s, left
+/// the arm's workspace before the correction settled.
 pub const CORRECTION_SPEED: f64 = 0.03;
 
 /// A constant force at the base's mean.
@@ -207,8 +218,7 @@ fn trace_json(tr: &Trace) -> Value {
 }
 
 /// Table II for one seed: the same plate (seed) at every angle, constant force, one cut of
-/// 39 cm at [`CORRECTION_SPEED`] (at 4.6 cm/s the surface of a plate tilted by 12 deg or
-/// more moves along z_c faster than today's force loop follows: issue 14 item 1).
+/// 39 cm at [`CORRECTION_SPEED`].
 pub fn table2(cfg: &Config, seed: u64) -> Result<Value, String> {
     let mut rows = Vec::new();
     for a in TABLE2_DEG {
@@ -360,7 +370,8 @@ pub fn correction(
     Ok(v)
 }
 
-/// The patch (three sides) with the kinematic calibration error on.
+/// The patch (three sides) with the kinematic calibration error on: the plate-frame
+/// estimate's alpha and beta at the end against the truth, and the last window's.
 pub fn patch(cfg: &Config, patch: &Scenario, seed: u64) -> Result<Value, String> {
     let mut sc = patch.clone();
     sc.run.seed = patch.run.seed.wrapping_add(seed);
@@ -374,18 +385,23 @@ pub fn patch(cfg: &Config, patch: &Scenario, seed: u64) -> Result<Value, String>
     let tr = run(sc, options(true, None), &[], false)?;
     let s = &tr.summary;
     let f = |k: &str| s[k].as_f64();
-    let ae = match (f("final_alpha_e_deg"), f("final_true_misalignment_deg")) {
+    let diff = |e: &str, t: &str| match (f(e), f(t)) {
         (Some(a), Some(t)) => Some(a - t),
         _ => None,
     };
-    let be = match (f("final_beta_e_deg"), f("final_true_beta_deg")) {
-        (Some(a), Some(t)) => Some(a - t),
-        _ => None,
-    };
+    // The plate-frame estimate (every contact point since the start, in the base frame,
+    // reported about the cutter's current axes) determines both angles; the last window's
+    // estimate on the last side sees one straight cut and so alpha only.
+    let ae = diff("final_plate_alpha_deg", "final_true_misalignment_deg");
+    let be = diff("final_plate_beta_deg", "final_true_beta_deg");
     Ok(json!({
         "seed": seed,
         "alpha_error_deg": ae,
         "beta_error_deg": be,
+        "plate_alpha_sigma_deg": f("final_plate_alpha_sigma_deg"),
+        "plate_beta_sigma_deg": f("final_plate_beta_sigma_deg"),
+        "window_alpha_error_deg": diff("final_alpha_e_deg", "final_true_misalignment_deg"),
+        "window_beta_error_deg": diff("final_beta_e_deg", "final_true_beta_deg"),
         "normal_observable": s["normal_observable"].clone(),
         "final_true_alpha_deg": f("final_true_misalignment_deg"),
         "final_true_beta_deg": f("final_true_beta_deg"),

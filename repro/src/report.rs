@@ -197,7 +197,11 @@ pub fn aggregate(by: &[Vec<Value>; 5], meta: Value) -> Value {
 
     let ae = col(pat, |x| num(x, "alpha_error_deg"));
     let be = col(pat, |x| num(x, "beta_error_deg"));
+    let wae = col(pat, |x| num(x, "window_alpha_error_deg"));
     let patch = json!({
+        "estimate": "plate frame (registration's PLATE_FRAME fit, every contact point since the start)",
+        "window_alpha_error_deg": finite(max_abs(&wae)),
+        "window_alpha_error_rms_deg": finite(rms(&wae)),
         "alpha_error_deg": finite(max_abs(&ae)),
         "beta_error_deg": finite(max_abs(&be)),
         "alpha_error_rms_deg": finite(rms(&ae)),
@@ -547,10 +551,15 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     if !(paper::UNCOMPENSATED_STD - 0.2..=paper::UNCOMPENSATED_STD + 0.2).contains(&none) {
         let _ = writeln!(
             o,
-            "**Calibration not met for the uncompensated std** ({none:.2} deg against {} ± 0.2). Within what the WAM pushes without torque saturation at this reach (a peak of about 40 N; a 50 N peak saturated J2 in the search) and with the other two statistics held, the searched configurations gave 0.75 to 1.37 deg: the force-correlated deflection of a 300-sample window is not large enough. The search and its results are in `repro/paper_sinusoid.toml`.\n",
+            "**Calibration not met for the uncompensated std** ({none:.2} deg against {} ± 0.2). The search and its results are in `repro/paper_sinusoid.toml`.\n",
             paper::UNCOMPENSATED_STD
         );
     }
+    let _ = writeln!(
+        o,
+        "What sets the uncompensated std: the least-squares slope error of a deflection A sin(2 pi u / lambda) over a window of length L has a std over the phase of (6 A / L) |j1(pi L / lambda)| / sqrt(2), at most 1.85 A / L near pi L / lambda = 2. `cargo run --release -p repro --example diag_sinusoid -- 4` prints, from the sim's truth, the deflection amplitude A (measured once for `repro/paper_sinusoid.toml` as committed, 4 seeds: 2.8 to 2.9 mm; the force loop tracks 94 % of the {} N amplitude, over {:.0} N/m), the window's length L (146 to 154 mm: 300 samples at 4.75 cm/s, 91 to 97 % of them above l_min) and duration (3.0 to 3.3 s), and the predicted std (1.96 to 2.07 deg) beside the measured one (1.87 to 2.03). The first calibration's 0.87 to 1.0 deg had A = 1.5 mm (a tape seam 35 % stiffer centred on the cut, a viscoelastic branch and stiffening: 10,600 N/m under the tip) over L = 157 mm (14 % of the samples below l_min at 4.5 cm/s), which predicts 1.0 deg.\n",
+        cfg.base.force.amplitude_n, cfg.base.blanket.stiffness_n_per_m,
+    );
     let _ = writeln!(o, "![Fig. 8](fig8.svg)\n\n![Fig. 9](fig9.svg)\n");
     let _ = writeln!(o, "## Fig. 7: N_min (the paper's method)\n");
     let _ = writeln!(
@@ -622,12 +631,12 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     );
     let _ = writeln!(
         o,
-        "Steps and offsets count only cuts that covered at least {} of the commanded path (a whole cut reads about 0.94 to 0.98: the tip lags the commanded speed a little). Each cut is 39 cm at 3 cm/s (at the sinusoid's 4.6 cm/s a plate tilted by 12 deg or more loses contact with today's controller).\n",
+        "Steps and offsets count only cuts that covered at least {} of the commanded path (a whole cut reads about 0.94 to 0.98: the tip lags the commanded speed a little). Each cut is 39 cm at 3 cm/s, where every second sample falls below l_min and the window spans about 25 cm (at the sinusoid's 4.8 cm/s every cut is whole as well, but the window is half as long: 4 seeds gave step errors of rms 0.061 deg there).\n",
         crate::experiments::COMPLETE
     );
     let _ = writeln!(
         o,
-        "A cut fraction below 1 means the flight controller lost contact on the way (the steep angles, where the surface falls away faster than the force loop follows: issue 14 item 1, another branch); the mean of that angle then rests on the part that was cut.\n"
+        "The cut fraction is the controller's cut distance over the commanded path (the summary's `cut_fraction`); the controller feeds the estimated slope forward and re-acquires a lost contact, so the steep angles (the surface falls away at up to 1.1 cm/s at 20 deg) are cut through as well.\n"
     );
     let _ = writeln!(o, "## Fig. 10: correction from 14 deg\n");
     let _ = writeln!(
@@ -654,7 +663,7 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     }
     let _ = writeln!(
         o,
-        "\nBoth run at 3 cm/s (at the sinusoid's 4.6 cm/s on a plate tilted by 14 deg the surface moves along z_c at 1.15 cm/s, faster than today's force loop follows: issue 14 item 1, another branch; at 3 cm/s every second sample falls below l_min, so the window spans about twice as long). Fig. 10's run is one cut of 1.08 m. Table I's needs a cut of some 10 m, so it runs back and forth over 24 cm legs; each reversal turns the friction (mu F_n, about 10 N at 21 N) on the tool, whose torque on the compliant wrist servo (J6, kp 50 N m/rad) tilts the cutter by about 1.8 deg and back: the true alpha swings with the direction of cutting, the estimate follows it (its error column), and no correction at 0.05 deg/s can hold 0.5 deg against that."
+        "\nBoth run at 3 cm/s, at the calibrated constant force (at 3 cm/s every second sample falls below l_min, so the window spans about twice as long; Fig. 10's one cut of 36 s at the sinusoid's 4.8 cm/s would be 1.7 m, beyond the arm's workspace). Fig. 10's run is one cut of 1.08 m. Table I's needs a cut of some 10 m, so it runs back and forth over 24 cm legs; each reversal turns the friction (mu F_n, about 12 N at 24.5 N) on the tool, whose torque on the compliant wrist servo (J6, kp 50 N m/rad) tilts the cutter by about 1.8 deg and back: the true alpha swings with the direction of cutting, the estimate follows it (its error column), and no correction at 0.05 deg/s can hold 0.5 deg against that. The controller's dig-in margin is raised to 16 N for every run (`PRELUDE` in repro/src/experiments.rs): at 24.5 N on the 14 deg plate the uphill legs read a dig-in at the default 10 N and retracted."
     );
     let _ = writeln!(
         o,
@@ -668,13 +677,15 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     );
     let _ = writeln!(
         o,
-        "Final estimate minus truth over {} seeds (worst |error|, rms): alpha {} deg ({} rms), beta {} deg ({} rms; {} seeds with beta observable). Goal: within 0.3 deg on both axes.\n",
+        "The plate-frame estimate at the end of the patch (registration's `PLATE_FRAME` fit: a plane through every contact point since the start, in the base frame, reported about the cutter's current axes) minus the truth, over {} seeds (worst |error|, rms): alpha {} deg ({} rms), beta {} deg ({} rms; {} seeds with beta). Goal: within 0.3 deg on both axes. The last window's own estimate (one straight side, alpha only): alpha {} deg worst ({} rms).\n",
         p["seeds"],
         f(&p["alpha_error_deg"], 3),
         f(&p["alpha_error_rms_deg"], 3),
         f(&p["beta_error_deg"], 3),
         f(&p["beta_error_rms_deg"], 3),
         p["seeds_with_beta"],
+        f(&p["window_alpha_error_deg"], 3),
+        f(&p["window_alpha_error_rms_deg"], 3),
     );
     let b = &cfg.base.blanket;
     let _ = writeln!(o, "## The calibrated configuration\n");

@@ -237,12 +237,27 @@ fn panel(o: &mut String, p: &Panel, y0: f64) {
             s.color
         );
     }
-    for (i, s) in p.series.iter().enumerate() {
-        let ly = py0 + 14.0 + 16.0 * i as f64;
-        let lx = px1 - 230.0;
+    // The legend on a white box, so that it reads over the series it may cover.
+    let lx = px1 - 230.0;
+    if !p.series.is_empty() {
         let _ = writeln!(
             o,
-            r#"<line x1="{lx:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{}" stroke-width="2"/><text x="{:.1}" y="{:.1}">{}</text>"#,
+            r##"<rect x="{:.1}" y="{:.1}" width="224" height="{:.1}" fill="#ffffff" fill-opacity="0.85" stroke="#bbbbbb"/>"##,
+            lx - 6.0,
+            py0 + 3.0,
+            16.0 * p.series.len() as f64 + 4.0
+        );
+    }
+    for (i, s) in p.series.iter().enumerate() {
+        let ly = py0 + 16.0 + 16.0 * i as f64;
+        let dash = if s.dashed {
+            r#" stroke-dasharray="6,4""#
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            o,
+            r#"<line x1="{lx:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
             ly - 4.0,
             lx + 24.0,
             ly - 4.0,
