@@ -307,7 +307,17 @@ pub fn table2(cfg: &Config, seed: u64) -> Result<Value, String> {
     }))
 }
 
+/// Table I's alpha_e_lower (deg): below it, Algorithm 2 does not correct.
+pub const ALPHA_LOWER_TABLE1: f64 = 0.5;
+
+/// A dead band that holds the true alpha within 0.5 deg (deg): Algorithm 2 stops anywhere
+/// below alpha_e_lower, so the true alpha ends within alpha_e_lower plus the estimate's
+/// error (about 0.08 deg 1-sigma in this run, so 0.5 deg of dead band leaves the true alpha
+/// just above 0.5 in some seeds); 0.25 deg leaves three sigmas of margin.
+pub const ALPHA_LOWER_HELD: f64 = 0.25;
+
 /// The correction from 14 deg at `vel` deg/s over a cut of `cut_s` at [`CORRECTION_SPEED`]:
+/// with Algorithm 2's dead band `alpha_lower_deg`:
 /// one way (`one_way`, 3 cm/s x `cut_s` from a start 0.30 m further back), or back and forth over legs
 /// of 8 s (24 cm) for the long runs Table I's vel_max needs.
 pub fn correction(
@@ -316,6 +326,7 @@ pub fn correction(
     vel: f64,
     cut_s: f64,
     one_way: bool,
+    alpha_lower_deg: f64,
 ) -> Result<Value, String> {
     let mut sc = seeded(&cfg.base, seed);
     sc.plate.misalignment_y_deg = 14.0;
@@ -329,7 +340,11 @@ pub fn correction(
     sc.run.duration_s = sc.operator.start_s + cut_s + 0.5;
     sc.run.name = format!("correction_{vel}");
     let start = sc.operator.start_s;
-    let tr = run(sc, options(true, Some(vel)), &[], seed == 0)?;
+    let mut opts = options(true, Some(vel));
+    opts.prelude.push_str(&format!(
+        "R0 reg.ALPHA_LOWER_DEG_PRM_SET {alpha_lower_deg}\n"
+    ));
+    let tr = run(sc, opts, &[], seed == 0)?;
     let end = tr.true_alpha.last().map_or(0.0, |x| x.0);
     let last10: Vec<f64> = tr
         .true_alpha
@@ -350,6 +365,7 @@ pub fn correction(
         "seed": seed,
         "start_deg": tr.true_alpha.first().map(|x| x.1),
         "vel_max_deg_s": vel,
+        "alpha_lower_deg": alpha_lower_deg,
         "cut_s": cut_s,
         "one_way": one_way,
         "max_abs_last_10s_deg": max_abs(&last10),

@@ -12,7 +12,9 @@ use std::process::ExitCode;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use repro::experiments::{self, Config, VEL_FIG10, VEL_TABLE1};
+use repro::experiments::{
+    self, ALPHA_LOWER_HELD, ALPHA_LOWER_TABLE1, Config, VEL_FIG10, VEL_TABLE1,
+};
 use serde_json::Value;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -21,6 +23,7 @@ enum Kind {
     Table2,
     CorrectionTable1,
     CorrectionFig10,
+    CorrectionHeld,
     Patch,
 }
 
@@ -119,6 +122,7 @@ fn run(args: &Args) -> Result<(), String> {
         }
         if want("correction") {
             jobs.push((Kind::CorrectionFig10, s));
+            jobs.push((Kind::CorrectionHeld, s));
         }
         if want("sinusoid") {
             jobs.push((Kind::Sinusoid, s));
@@ -150,12 +154,30 @@ fn run(args: &Args) -> Result<(), String> {
                     let r = match kind {
                         Kind::Sinusoid => experiments::sinusoid(&cfg, seed),
                         Kind::Table2 => experiments::table2(&cfg, seed),
-                        Kind::CorrectionTable1 => {
-                            experiments::correction(&cfg, seed, VEL_TABLE1, long_s, false)
-                        }
-                        Kind::CorrectionFig10 => {
-                            experiments::correction(&cfg, seed, VEL_FIG10, fig10_s, true)
-                        }
+                        Kind::CorrectionTable1 => experiments::correction(
+                            &cfg,
+                            seed,
+                            VEL_TABLE1,
+                            long_s,
+                            false,
+                            ALPHA_LOWER_TABLE1,
+                        ),
+                        Kind::CorrectionFig10 => experiments::correction(
+                            &cfg,
+                            seed,
+                            VEL_FIG10,
+                            fig10_s,
+                            true,
+                            ALPHA_LOWER_TABLE1,
+                        ),
+                        Kind::CorrectionHeld => experiments::correction(
+                            &cfg,
+                            seed,
+                            VEL_FIG10,
+                            fig10_s,
+                            true,
+                            ALPHA_LOWER_HELD,
+                        ),
                         Kind::Patch => experiments::patch(&cfg, &patch, seed),
                     };
                     if let Ok(mut g) = results.lock()
@@ -173,7 +195,7 @@ fn run(args: &Args) -> Result<(), String> {
     let results = results
         .into_inner()
         .map_err(|_| "a worker panicked".to_string())?;
-    let mut by: [Vec<Value>; 5] = Default::default();
+    let mut by: [Vec<Value>; 6] = Default::default();
     for ((kind, seed), r) in jobs.iter().zip(results) {
         let v = r
             .ok_or_else(|| format!("{kind:?} seed {seed}: no result"))?
@@ -184,6 +206,7 @@ fn run(args: &Args) -> Result<(), String> {
             Kind::CorrectionTable1 => 2,
             Kind::CorrectionFig10 => 3,
             Kind::Patch => 4,
+            Kind::CorrectionHeld => 5,
         };
         by[slot].push(v);
     }

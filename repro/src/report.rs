@@ -64,9 +64,10 @@ fn strip_trace(v: &Value) -> Value {
 }
 
 /// Builds results.json from the per-seed results: [sinusoid, table2, correction at Table I's
-/// vel_max, correction at Fig. 10's, patch].
-pub fn aggregate(by: &[Vec<Value>; 5], meta: Value) -> Value {
-    let [sin, t2, c1, c10, pat] = by;
+/// vel_max, correction at Fig. 10's, patch, correction at Fig. 10's with the dead band that
+/// holds 0.5 deg].
+pub fn aggregate(by: &[Vec<Value>; 6], meta: Value) -> Value {
+    let [sin, t2, c1, c10, pat, ch] = by;
     let mut s = serde_json::Map::new();
     for k in [
         "uncompensated_std_deg",
@@ -160,6 +161,7 @@ pub fn aggregate(by: &[Vec<Value>; 5], meta: Value) -> Value {
         for k in [
             "start_deg",
             "vel_max_deg_s",
+            "alpha_lower_deg",
             "cut_s",
             "max_abs_last_10s_deg",
             "time_to_within_0_5_deg_s",
@@ -192,6 +194,11 @@ pub fn aggregate(by: &[Vec<Value>; 5], meta: Value) -> Value {
             c10,
             "fig10",
             "Fig. 10 shows the whole correction within one cut: 1 deg/s (the controller's MAX_CORRECTION_RATE) finishes it in about 15 s of a 36 s cut"
+        ),
+        corr(
+            ch,
+            "fig10_held",
+            "Fig. 10's vel_max with alpha_e_lower 0.25 deg instead of Table I's 0.5: Algorithm 2 stops anywhere below alpha_e_lower, so the true alpha ends within alpha_e_lower plus the estimate's error; 0.5 leaves it just above 0.5 deg in some seeds"
         ),
     ]);
 
@@ -255,7 +262,7 @@ fn pts(v: &Value, i: usize) -> Vec<(f64, f64)> {
 }
 
 /// Writes results.json, report.md and the figures into `dir`.
-pub fn write(dir: &Path, cfg: &Config, by: &[Vec<Value>; 5], meta: Value) -> Result<(), String> {
+pub fn write(dir: &Path, cfg: &Config, by: &[Vec<Value>; 6], meta: Value) -> Result<(), String> {
     let res = aggregate(by, meta);
     let w = |name: &str, text: &str| {
         std::fs::write(dir.join(name), text).map_err(|e| format!("{name}: {e}"))
@@ -641,14 +648,15 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     let _ = writeln!(o, "## Fig. 10: correction from 14 deg\n");
     let _ = writeln!(
         o,
-        "| vel_max (deg/s) | which | cut (s) | start (deg) | max abs alpha, last 10 s (deg) | time to within 0.5 deg, held (s) | seeds within 0.5 | alpha_e − alpha during the run (deg) |"
+        "| vel_max (deg/s) | alpha_e_lower (deg) | which | cut (s) | start (deg) | max abs alpha, last 10 s (deg) | time to within 0.5 deg, held (s) | seeds within 0.5 | alpha_e − alpha during the run (deg) |"
     );
-    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|");
     for c in r["correction"].as_array().into_iter().flatten() {
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} (worst {}) | {} | {}/{} | {} ± {} |",
+            "| {} | {} | {} | {} | {} | {} (worst {}) | {} | {}/{} | {} ± {} |",
             f(&c["vel_max_deg_s"], 2),
+            f(&c["alpha_lower_deg"], 2),
             c["which"].as_str().unwrap_or(""),
             f(&c["cut_s"], 0),
             f(&c["start_deg"], 2),
@@ -663,11 +671,11 @@ fn markdown(r: &Value, cfg: &Config) -> String {
     }
     let _ = writeln!(
         o,
-        "\nBoth run at 3 cm/s, at the calibrated constant force (at 3 cm/s every second sample falls below l_min, so the window spans about twice as long; Fig. 10's one cut of 36 s at the sinusoid's 4.8 cm/s would be 1.7 m, beyond the arm's workspace). Fig. 10's run is one cut of 1.08 m. Table I's needs a cut of some 10 m, so it runs back and forth over 24 cm legs; each reversal turns the friction (mu F_n, about 12 N at 24.5 N) on the tool, whose torque on the compliant wrist servo (J6, kp 50 N m/rad) tilts the cutter by about 1.8 deg and back: the true alpha swings with the direction of cutting, the estimate follows it (its error column), and no correction at 0.05 deg/s can hold 0.5 deg against that. The controller's dig-in margin is raised to 16 N for every run (`PRELUDE` in repro/src/experiments.rs): at 24.5 N on the 14 deg plate the uphill legs read a dig-in at the default 10 N and retracted."
+        "\nAll run at 3 cm/s, at the calibrated constant force (at 3 cm/s every second sample falls below l_min, so the window spans about twice as long; Fig. 10's one cut of 36 s at the sinusoid's 4.8 cm/s would be 1.7 m, beyond the arm's workspace). Fig. 10's run is one cut of 1.08 m. Table I's needs a cut of some 10 m, so it runs back and forth over 24 cm legs; each reversal turns the friction (mu F_n, about 12 N at 24.5 N) on the tool, whose torque on the compliant wrist servo (J6, kp 50 N m/rad) tilts the cutter by about 1.8 deg and back: the true alpha swings with the direction of cutting, the estimate follows it (its error column), and no correction at 0.05 deg/s can hold 0.5 deg against that. The controller's dig-in margin is raised to 16 N for every run (`PRELUDE` in repro/src/experiments.rs): at 24.5 N on the 14 deg plate the uphill legs read a dig-in at the default 10 N and retracted."
     );
     let _ = writeln!(
         o,
-        "\nThe paper: from about 14 deg, about 4 s of data, then a smooth correction held within 0.5 deg, in one cut (Fig. 10). Table I's 0.05 deg/s needs about 220 s to reach 3 deg and some 90 s more to 0.5 deg (about 13 m of cutting at 4.3 cm/s), so it runs here over back-and-forth legs; {} deg/s is the value that completes the correction within one cut as Fig. 10 shows.\n\n![Fig. 10](fig10.svg)\n",
+        "\nThe paper: from about 14 deg, about 4 s of data, then a smooth correction held within 0.5 deg, in one cut (Fig. 10). Table I's 0.05 deg/s needs about 220 s to reach 3 deg and some 90 s more to 0.5 deg (about 13 m of cutting at 4.3 cm/s), so it runs here over back-and-forth legs; {} deg/s is the value that completes the correction within one cut as Fig. 10 shows. Algorithm 2 stops correcting below alpha_e_lower (Table I: 0.5 deg), so the true alpha settles anywhere within 0.5 deg plus the estimate's error of it, just above 0.5 in some seeds; the `fig10_held` row halves the dead band, which holds it within 0.5 deg.\n\n![Fig. 10](fig10.svg)\n",
         crate::experiments::VEL_FIG10
     );
     let p = &r["patch"];

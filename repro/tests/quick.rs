@@ -32,8 +32,9 @@ fn quick_run_writes_the_documented_results() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The progress bar went to stderr.
-    assert!(String::from_utf8_lossy(&out.stderr).contains("10/10"));
+    // The progress bar went to stderr: 2 seeds x 6 jobs (sinusoid, Table II, patch and three
+    // corrections).
+    assert!(String::from_utf8_lossy(&out.stderr).contains("12/12"));
     for name in ["report.md", "fig7.svg", "fig8.svg", "fig9.svg", "fig10.svg"] {
         let text = std::fs::read_to_string(dir.join(name)).unwrap();
         assert!(text.len() > 500, "{name}");
@@ -95,9 +96,13 @@ fn quick_run_writes_the_documented_results() {
     }
 
     let c = r["correction"].as_array().unwrap();
-    assert_eq!(c.len(), 2);
+    assert_eq!(c.len(), 3);
     assert_eq!(f(&c[0], "vel_max_deg_s"), 0.05);
     assert_eq!(f(&c[1], "vel_max_deg_s"), 1.0);
+    assert_eq!(f(&c[2], "vel_max_deg_s"), 1.0);
+    assert_eq!(f(&c[0], "alpha_lower_deg"), 0.5);
+    assert_eq!(f(&c[1], "alpha_lower_deg"), 0.5);
+    assert_eq!(f(&c[2], "alpha_lower_deg"), 0.25);
     for row in c {
         assert!((f(row, "start_deg") - 14.0).abs() < 0.5);
         assert!(f(row, "max_abs_last_10s_deg") < 14.5);
