@@ -174,8 +174,7 @@ fn the_f_prime_gds_commands_and_monitors_the_flight_software() {
             let e = read(&events);
             e.contains(&format!("opcode {noop} completed"))
                 && e.contains(&format!("opcode {set_force} completed"))
-                && e
-                    .lines()
+                && e.lines()
                     .any(|l| l.contains(",ctrl.FORCE_SET,") && l.contains("12.5"))
         },
     );

@@ -20,13 +20,24 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use testbed::run::{FlightRun, LinkOptions, Options};
 
-/// Makes the figures of a run from its log into a folder; returns their paths. The demo
-/// calls it at the end (the plot module connects here; [`no_figures`] until then).
-pub type FigureHook = fn(log: &Path, dir: &Path) -> Vec<PathBuf>;
+/// Makes the figures of a run from its log (its frames authenticated with `key`) into a
+/// folder; returns their paths. The demo calls it at the end ([`plot_figures`] by
+/// default).
+pub type FigureHook =
+    fn(log: &Path, key: &link::LinkKey, dir: &Path) -> Result<Vec<PathBuf>, String>;
 
 /// The figure hook that makes none.
-pub fn no_figures(_log: &Path, _dir: &Path) -> Vec<PathBuf> {
-    Vec::new()
+pub fn no_figures(_log: &Path, _key: &link::LinkKey, _dir: &Path) -> Result<Vec<PathBuf>, String> {
+    Ok(Vec::new())
+}
+
+/// The default figure hook: the figures of [`crate::plot`] from the log (its downlink
+/// frames authenticated, the test bed's truth from [`crate::plot::TRUTH_CHANNEL`]),
+/// SVG and PNG, into `dir`.
+pub fn plot_figures(log: &Path, key: &link::LinkKey, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let state = crate::plot::state_from_log(log, Some(key), crate::transport::DOWNLINK)
+        .map_err(|e| e.to_string())?;
+    crate::plot::figures(&state.series, dir).map_err(|e| e.to_string())
 }
 
 /// What [`SimWire`] calls every 100 ms of simulated time.
@@ -50,6 +61,12 @@ pub struct SimWire {
     /// Every downlink frame that reaches the ground is also published here (on
     /// `FSW_DOWNLINK`): a monitor in another process watches the demo.
     pub mirror: Option<lcm::Publisher>,
+    /// Sample the test bed's truth this often (µs of simulated time; `None`: never):
+    /// each sample goes to the ground beside the link ([`Wire::side`]) on
+    /// [`crate::plot::TRUTH_CHANNEL`], at once (the test bed is not behind the delay).
+    pub truth_period_us: Option<u64>,
+    next_truth_us: u64,
+    side: Vec<Vec<u8>>,
 }
 
 impl std::fmt::Debug for SimWire {
@@ -88,6 +105,9 @@ impl SimWire {
             on_tick: None,
             next_tick_us: 0,
             mirror: None,
+            truth_period_us: None,
+            next_truth_us: 0,
+            side: Vec::new(),
         })
     }
 
@@ -120,6 +140,22 @@ impl SimWire {
             inbox.push(b.to_vec());
         });
         let us = (self.run.time_s() * 1e6).round() as u64;
+        if let Some(p) = self.truth_period_us {
+            if us >= self.next_truth_us {
+                self.next_truth_us = us + p.max(1000);
+                let t = self.run.truth();
+                if self.side.len() < 4096 {
+                    self.side.push(crate::plot::truth_message(
+                        self.run.time_s(),
+                        &[
+                            ("testbed.TRUE_ALPHA_DEG", t.alpha_deg),
+                            ("testbed.TRUE_BETA_DEG", t.beta_deg),
+                            ("testbed.TRUE_NORMAL_N", t.normal_force_n),
+                        ],
+                    ));
+                }
+            }
+        }
         if us >= self.next_tick_us {
             self.next_tick_us = us + 100_000;
             if let Some(f) = &mut self.on_tick {
@@ -153,6 +189,12 @@ impl Wire for SimWire {
 
     fn now_us(&mut self) -> u64 {
         self.run.link_utc_us()
+    }
+
+    fn side(&mut self, f: &mut dyn FnMut(&str, &[u8])) {
+        for b in self.side.drain(..) {
+            f(crate::plot::TRUTH_CHANNEL, &b);
+        }
     }
 }
 
@@ -220,7 +262,7 @@ impl DemoOptions {
             out: PathBuf::from("demo-out"),
             segment_s: 0.1,
             verbose: true,
-            figures: no_figures,
+            figures: plot_figures,
             dictionary: None,
             force: false,
             mirror: None,
@@ -402,6 +444,7 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
         DelayConfig::delay(o.delay_s),
         DelayConfig::delay(o.delay_s),
     )?;
+    wire.truth_period_us = Some(20_000);
     if o.realtime {
         wire.set_realtime();
     }
@@ -521,10 +564,19 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
         eprintln!();
     }
     s.flush_log()?;
+    let mut extra_warnings = Vec::new();
     let mut run_summary = wire.run.summary();
     let csv = crate::log::export_csv(&log, &o.out, &crate::keyfile::load(&key)?, &s.dict)?;
     run_summary["csv"] = json!(csv.files);
-    let figures = (o.figures)(&log, &o.out);
+    let figures = match (o.figures)(&log, &s.key().clone(), &o.out.join("figures")) {
+        Ok(f) => f,
+        Err(e) => {
+            let w = format!("figures: {e}");
+            say(&w);
+            extra_warnings.push(w);
+            Vec::new()
+        }
+    };
     // Commands: the ground's own, and the sequence's steps (their responses carry the
     // on-board sequencer's numbers).
     let seq_base = kernel::svc::sequencer::SEQ_BASE;
@@ -570,7 +622,11 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
         sequence: outcome.to_string(),
         segments_sent,
         log,
-        warnings: s.take_warnings(),
+        warnings: {
+            let mut w = s.take_warnings();
+            w.extend(extra_warnings);
+            w
+        },
     };
     let _ = std::fs::write(
         o.out.join("summary.json"),

@@ -64,6 +64,47 @@ pub const COLUMNS: [&str; 13] = [
     "ctrl.CUT_DISTANCE",
 ];
 
+/// The LCM channel of the test bed's truth in a log (beside the link, never through the
+/// flight software): each message a JSON object, `t_s` (on-board time, s) and the
+/// values by name (`testbed.TRUE_ALPHA_DEG`, ...).
+pub const TRUTH_CHANNEL: &str = "TESTBED_TRUTH";
+
+/// One truth message ([`TRUTH_CHANNEL`]) at on-board time `t_s`.
+pub fn truth_message(t_s: f64, values: &[(&str, f64)]) -> Vec<u8> {
+    let mut m = serde_json::Map::new();
+    m.insert("t_s".into(), serde_json::json!(t_s));
+    for (k, v) in values {
+        m.insert((*k).to_string(), serde_json::json!(v));
+    }
+    serde_json::Value::Object(m).to_string().into_bytes()
+}
+
+/// Feeds one truth message into `state` (each value as a channel of its name, unit
+/// from its suffix: `_DEG` deg, `_N` N); false when it does not parse.
+pub fn feed_truth(state: &mut GroundState, bytes: &[u8], ground_s: f64) -> bool {
+    let Ok(serde_json::Value::Object(m)) = serde_json::from_slice::<serde_json::Value>(bytes)
+    else {
+        return false;
+    };
+    let Some(t) = m.get("t_s").and_then(|v| v.as_f64()) else {
+        return false;
+    };
+    for (k, v) in &m {
+        let (true, Some(v)) = (k.starts_with("testbed."), v.as_f64()) else {
+            continue;
+        };
+        let unit = if k.ends_with("_DEG") {
+            "deg"
+        } else if k.ends_with("_N") {
+            "N"
+        } else {
+            ""
+        };
+        state.on_named_sample(k, unit, false, std::slice::from_ref(k), t, &[v], ground_s);
+    }
+    true
+}
+
 /// A state configured to keep the figures' series for a whole run (up to 2 million
 /// points each).
 pub fn state_for_figures() -> GroundState {
@@ -75,7 +116,8 @@ pub fn state_for_figures() -> GroundState {
 }
 
 /// Reads an LCM log of the link and feeds its downlink frames (channel `downlink`)
-/// into a [`state_for_figures`]. With `key`, frames are authenticated (refused ones are
+/// and the test bed's truth ([`TRUTH_CHANNEL`], when the demo recorded it) into a
+/// [`state_for_figures`]. With `key`, frames are authenticated (refused ones are
 /// counted, not plotted); without, their packets are read as they are.
 pub fn state_from_log(
     path: &Path,
@@ -96,11 +138,15 @@ pub fn state_from_log(
             Err(e) => return Err(PlotError::Log(format!("{}: {e:?}", path.display()))),
         };
         events += 1;
+        let now_us = ev.utime.max(0) as u64;
+        let ground_s = now_us as f64 * 1e-6;
+        if ev.channel == TRUTH_CHANNEL {
+            feed_truth(&mut state, &ev.data, ground_s);
+            continue;
+        }
         if ev.channel != downlink {
             continue;
         }
-        let now_us = ev.utime.max(0) as u64;
-        let ground_s = now_us as f64 * 1e-6;
         match &mut rx {
             Some(rx) => state.on_downlink_frame(rx, &ev.data, now_us, ground_s),
             None => {

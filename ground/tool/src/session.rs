@@ -26,6 +26,9 @@ use std::time::Duration;
 /// The heartbeat period: an empty frame goes up when nothing else went for this long.
 pub const HEARTBEAT_US: u64 = 1_000_000;
 
+/// How many messages from beside the link ([`Wire::side`]) a session keeps untaken.
+pub const SIDE_CAPACITY: usize = 4096;
+
 /// How many recent delay samples the estimate keeps.
 const DELAY_SAMPLES: usize = 64;
 
@@ -37,6 +40,9 @@ pub trait Wire {
     fn recv(&mut self, wait: Duration, f: &mut dyn FnMut(&[u8]));
     /// The wire's clock: Unix time in microseconds (the ground's clock).
     fn now_us(&mut self) -> u64;
+    /// Messages that came beside the link since the last call (the test bed's truth:
+    /// channel and bytes, never through the flight software); none by default.
+    fn side(&mut self, _f: &mut dyn FnMut(&str, &[u8])) {}
 }
 
 /// A [`Wire`] on an LCM bus, in real time.
@@ -187,6 +193,7 @@ pub struct Session {
     recorder: Option<lcm::eventlog::LogWriter<BufWriter<std::fs::File>>>,
     /// Print warnings to stderr as they come (the CLI); off: kept for the caller.
     pub print_warnings: bool,
+    side: VecDeque<(String, u64, Vec<u8>)>,
 }
 
 impl std::fmt::Debug for Session {
@@ -238,6 +245,7 @@ impl Session {
             frame: link::FrameBuf::new(),
             recorder: None,
             print_warnings: false,
+            side: VecDeque::new(),
         }
     }
 
@@ -403,7 +411,23 @@ impl Session {
         let mut frames = Vec::new();
         wire.recv(wait, &mut |b| frames.push(b.to_vec()));
         let now = wire.now_us();
+        let mut side = Vec::new();
+        wire.side(&mut |ch, b| side.push((ch.to_string(), b.to_vec())));
+        for (ch, b) in side {
+            self.log(&ch, now, &b);
+            if self.side.len() >= SIDE_CAPACITY {
+                self.side.pop_front();
+            }
+            self.side.push_back((ch, now, b));
+        }
         frames.iter().filter_map(|f| self.receive(f, now)).collect()
+    }
+
+    /// The messages that came beside the link (channel, ground time µs, bytes), oldest
+    /// first, since the last call (at most [`SIDE_CAPACITY`] kept); each is in the log
+    /// too.
+    pub fn take_side(&mut self) -> Vec<(String, u64, Vec<u8>)> {
+        self.side.drain(..).collect()
     }
 
     /// Handles one downlink frame received at ground time `now_us`: its packet, if it was

@@ -178,4 +178,12 @@ fn the_demo_ends_with_its_json_summary() {
         "{j}"
     );
     assert!(d.join("demo.lcmlog").exists() && d.join("summary.json").exists());
+    // The figures listed are real files (SVG and PNG, made from the demo's log).
+    let figs = j["figures"].as_array().unwrap();
+    assert!(figs.len() >= 2, "{j}");
+    for f in figs {
+        let p = std::path::Path::new(f.as_str().unwrap());
+        assert!(p.exists(), "{}", p.display());
+    }
+    assert!(d.join("figures/misalignment.svg").exists());
 }

@@ -405,7 +405,68 @@ fn the_shortened_demo_corrects_the_misalignment_commanded_from_the_ground() {
     );
     let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
     assert!(events.contains("seq.COMPLETED"));
-    assert_eq!(j["figures"], serde_json::json!([]));
+    // The figures, made from the log by plot: SVG and PNG of each, in OUT/figures.
+    let figs: Vec<PathBuf> = j["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| PathBuf::from(p.as_str().unwrap()))
+        .collect();
+    assert_eq!(figs, s.figures);
+    for stem in [
+        "misalignment",
+        "force",
+        "correction",
+        "stiffness",
+        "trajectory",
+    ] {
+        for ext in ["svg", "png"] {
+            let p = out.join("figures").join(format!("{stem}.{ext}"));
+            assert!(figs.contains(&p), "{} not in {figs:?}", p.display());
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 1000,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    // The misalignment figure has the estimate and the test bed's truth, the truth
+    // recorded beside the link (its own channel of the log, not through the flight).
+    let svg = std::fs::read_to_string(out.join("figures/misalignment.svg")).unwrap();
+    assert!(svg.contains("alpha_e (estimate"), "no estimate legend");
+    assert!(svg.contains("alpha (truth, test bed)"), "no truth legend");
+    assert!(
+        svg.matches("<polyline").count() >= 3,
+        "estimates and truth lines"
+    );
+    let g = ground::plot::state_from_log(
+        &s.log,
+        Some(&ground::keyfile::load(&out.join("demo-link.key")).unwrap()),
+        "FSW_DOWNLINK",
+    )
+    .unwrap();
+    let truth = g.series("testbed.TRUE_ALPHA_DEG").unwrap().to_vec();
+    let est = g.series("reg.ALPHA_E_DEG").unwrap().to_vec();
+    assert!(
+        truth.len() > 2000 && !est.is_empty(),
+        "{} {}",
+        truth.len(),
+        est.len()
+    );
+    // It starts at the scenario's 14 deg and ends at the run's final truth.
+    assert!((truth[0].1.abs() - 14.0).abs() < 0.5, "{:?}", truth[0]);
+    let final_truth = j["final_true_misalignment_deg"].as_f64().unwrap();
+    assert!(
+        (truth.last().unwrap().1 - final_truth).abs() < 0.2,
+        "{:?} vs {final_truth}",
+        truth.last()
+    );
+    // The flight never saw it: no flight channel of that name.
+    assert!(
+        Dictionary::builtin()
+            .channel_id("testbed.TRUE_ALPHA_DEG")
+            .is_none()
+    );
     for k in [
         "sim_seconds",
         "wall_seconds",
