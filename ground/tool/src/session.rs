@@ -29,6 +29,58 @@ pub const HEARTBEAT_US: u64 = 1_000_000;
 /// How many messages from beside the link ([`Wire::side`]) a session keeps untaken.
 pub const SIDE_CAPACITY: usize = 4096;
 
+/// How many happenings the journal keeps untaken ([`Session::take_journal`]).
+pub const JOURNAL_CAPACITY: usize = 65_536;
+
+/// Something that happened on the session, in order, for a model of the link beside it
+/// (the monitor's [`GroundState`](crate::state::GroundState)): kept when the journal is
+/// on ([`Session::set_journal`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Happening {
+    /// A downlink frame the session authenticated, its packet if it carried one.
+    Accepted {
+        /// The frame as received.
+        bytes: Vec<u8>,
+        /// Its decoded packet.
+        packet: Option<Box<Packet>>,
+        /// Ground time (Unix µs).
+        now_us: u64,
+    },
+    /// A downlink frame refused.
+    Rejected {
+        /// Why.
+        reason: Reject,
+        /// Ground time (Unix µs).
+        now_us: u64,
+    },
+    /// A frame went up: a command (sequence number, opcode, arguments), or not (data,
+    /// heartbeat).
+    Sent {
+        /// The command it carried.
+        command: Option<(u32, u32, Vec<String>)>,
+        /// Ground time (Unix µs).
+        now_us: u64,
+    },
+    /// A message beside the link (the test bed's truth).
+    Side {
+        /// Its LCM channel.
+        channel: String,
+        /// Its bytes.
+        bytes: Vec<u8>,
+        /// Ground time (Unix µs).
+        now_us: u64,
+    },
+    /// A warning the ground raised (`ground.DICTIONARY_MISMATCH`).
+    Warning {
+        /// The event's name.
+        name: String,
+        /// Its text.
+        text: String,
+        /// On-board time (s).
+        time_s: f64,
+    },
+}
+
 /// How many recent delay samples the estimate keeps.
 const DELAY_SAMPLES: usize = 64;
 
@@ -43,6 +95,21 @@ pub trait Wire {
     /// Messages that came beside the link since the last call (the test bed's truth:
     /// channel and bytes, never through the flight software); none by default.
     fn side(&mut self, _f: &mut dyn FnMut(&str, &[u8])) {}
+}
+
+impl<T: Wire + ?Sized> Wire for &mut T {
+    fn send(&mut self, frame: &[u8]) {
+        (**self).send(frame);
+    }
+    fn recv(&mut self, wait: Duration, f: &mut dyn FnMut(&[u8])) {
+        (**self).recv(wait, f);
+    }
+    fn now_us(&mut self) -> u64 {
+        (**self).now_us()
+    }
+    fn side(&mut self, f: &mut dyn FnMut(&str, &[u8])) {
+        (**self).side(f);
+    }
 }
 
 /// A [`Wire`] on an LCM bus, in real time.
@@ -194,6 +261,9 @@ pub struct Session {
     /// Print warnings to stderr as they come (the CLI); off: kept for the caller.
     pub print_warnings: bool,
     side: VecDeque<(String, u64, Vec<u8>)>,
+    journal: Option<VecDeque<Happening>>,
+    /// Happenings dropped from a full journal.
+    pub journal_dropped: u64,
 }
 
 impl std::fmt::Debug for Session {
@@ -246,6 +316,30 @@ impl Session {
             recorder: None,
             print_warnings: false,
             side: VecDeque::new(),
+            journal: None,
+            journal_dropped: 0,
+        }
+    }
+
+    /// Keeps a journal of what happens from now on (`true`) or not.
+    pub fn set_journal(&mut self, on: bool) {
+        self.journal = on.then(VecDeque::new);
+    }
+
+    /// What happened since the last call, oldest first (empty when the journal is off).
+    pub fn take_journal(&mut self) -> Vec<Happening> {
+        self.journal
+            .as_mut()
+            .map_or_else(Vec::new, |j| j.drain(..).collect())
+    }
+
+    fn note(&mut self, h: Happening) {
+        if let Some(j) = &mut self.journal {
+            if j.len() >= JOURNAL_CAPACITY {
+                j.pop_front();
+                self.journal_dropped += 1;
+            }
+            j.push_back(h);
         }
     }
 
@@ -293,6 +387,11 @@ impl Session {
             text: text.clone(),
             args: Vec::new(),
         });
+        self.note(Happening::Warning {
+            name: format!("ground.{name}"),
+            text: text.clone(),
+            time_s,
+        });
         self.warnings.push(text);
     }
 
@@ -324,6 +423,10 @@ impl Session {
     }
 
     fn seal_as(&mut self, n: u64, now_us: u64, body: Option<Body>) -> Result<Vec<u8>, String> {
+        let command = match &body {
+            Some(Body::Command(c)) => Some((c.seq, c.opcode)),
+            _ => None,
+        };
         let frame = match body {
             Some(b) => crate::client::seal_packet(&self.key, n, now_us, b)?.to_vec(),
             None => {
@@ -342,6 +445,12 @@ impl Session {
         self.last_sent_us = now_us;
         self.stats.frames_up += 1;
         self.log(UPLINK, now_us, &frame);
+        if command.is_none() {
+            self.note(Happening::Sent {
+                command: None,
+                now_us,
+            });
+        }
         Ok(frame)
     }
 
@@ -370,6 +479,10 @@ impl Session {
             .seal_as(fseq, now, Some(Body::Command(c)))
             .map_err(SendError::Link)?;
         wire.send(&f);
+        self.note(Happening::Sent {
+            command: Some((n, opcode, args.to_vec())),
+            now_us: now,
+        });
         let s = SentCommand {
             name: name.to_string(),
             args: args.to_vec(),
@@ -415,6 +528,11 @@ impl Session {
         wire.side(&mut |ch, b| side.push((ch.to_string(), b.to_vec())));
         for (ch, b) in side {
             self.log(&ch, now, &b);
+            self.note(Happening::Side {
+                channel: ch.clone(),
+                bytes: b.clone(),
+                now_us: now,
+            });
             if self.side.len() >= SIDE_CAPACITY {
                 self.side.pop_front();
             }
@@ -440,6 +558,7 @@ impl Session {
                 if let Some(n) = self.stats.rejected.get_mut(Reject::index(e)) {
                     *n += 1;
                 }
+                self.note(Happening::Rejected { reason: e, now_us });
                 return None;
             }
         };
@@ -455,6 +574,13 @@ impl Session {
                 self.delays.pop_front();
             }
             self.delays.push_back(now_us.saturating_sub(tag));
+        }
+        if self.journal.is_some() {
+            self.note(Happening::Accepted {
+                bytes: bytes.to_vec(),
+                packet: p.clone().map(Box::new),
+                now_us,
+            });
         }
         let p = p?;
         if let Some(tag) = tag {

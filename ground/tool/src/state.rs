@@ -264,8 +264,12 @@ pub enum SegmentState {
     Sent,
     /// Expected on board, waiting for its execution time.
     OnBoard,
+    /// Executing now (per the model).
+    Executing,
     /// Its execution time has passed (per the model).
     Executed,
+    /// Cleared by a stop before it played.
+    Cancelled,
     /// Telemetry confirmed it.
     Confirmed,
 }
@@ -277,7 +281,9 @@ impl SegmentState {
             Self::Queued => "queued",
             Self::Sent => "sent",
             Self::OnBoard => "on board",
+            Self::Executing => "executing",
             Self::Executed => "executed",
+            Self::Cancelled => "cancelled",
             Self::Confirmed => "confirmed",
         }
     }

@@ -505,3 +505,114 @@ fn the_demo_wire_mirrors_the_downlink_for_a_monitor_elsewhere() {
     assert!(n > 10);
     assert_eq!(n, s.stats.frames_down);
 }
+
+#[test]
+fn the_monitor_over_a_session_shows_what_came_down_and_carries_out_jog_and_stop() {
+    use ground::monitor::{JogAxis, MonitorLink, OperatorAction, SessionLink};
+    use ground::state::{CommandStage, GroundState, SegmentState};
+    let (mut w, s) = setup("monitor");
+    let mut link = SessionLink::new(s, &mut w);
+    let mut g = GroundState::new();
+    let poll_for = |link: &mut SessionLink<&mut SimWire>, g: &mut GroundState, secs: f64| {
+        let end = link.wire.run.time_s() + secs;
+        while link.wire.run.time_s() < end {
+            link.poll(g, std::time::Duration::from_millis(50));
+        }
+    };
+    poll_for(&mut link, &mut g, 3.0);
+    // What the session authenticated is in the state: values, events, link delay.
+    assert!(g.link.frames_received > 10, "{:?}", g.link);
+    assert_eq!(g.link.frames_received, link.session.stats.frames_down);
+    assert!(
+        (g.link.min_delay_s.unwrap() - DELAY).abs() < 0.01,
+        "{:?}",
+        g.link
+    );
+    assert!(g.channels.len() > 10 && g.channel("ctrl.NORMAL_FORCE").is_some());
+    assert!(g.channel("arm.TIP_POSE").is_some() && g.teleop.confirmed.is_some());
+    assert!(g.link.frames_sent > 0, "heartbeats go up");
+    assert!(
+        g.events
+            .iter()
+            .any(|e| e.name == "ground.DICTIONARY_MATCHES")
+    );
+    // A jog: a teleop segment in flight, executing one delay plus the lead from now.
+    let ob_now = link.wire.run.time_s();
+    let m = link.act(
+        OperatorAction::Jog {
+            axis: JogAxis::X,
+            step_m: 0.005,
+        },
+        &mut g,
+    );
+    assert!(m.starts_with("jog +x 5.0 mm"), "{m}");
+    assert_eq!(g.teleop.segments.len(), 1);
+    let seg = g.teleop.segments[0].clone();
+    assert_eq!(seg.state, SegmentState::Sent);
+    assert!(
+        (seg.executes_obt_s - (ob_now + DELAY + 0.5)).abs() < 0.1,
+        "{} vs {ob_now}",
+        seg.executes_obt_s
+    );
+    assert!((seg.duration_s - 0.5).abs() < 1e-9);
+    // The model moves at once by the jog's end; the segment goes on board, then plays.
+    poll_for(&mut link, &mut g, DELAY + 0.1);
+    assert_eq!(g.teleop.segments[0].state, SegmentState::OnBoard);
+    poll_for(&mut link, &mut g, 1.2);
+    // The jog has played by the model; telemetry still confirms a pose from before it
+    // (a delay old): the predicted pose is the confirmed one moved by the jog's 5 mm.
+    assert_eq!(g.teleop.segments[0].state, SegmentState::Executed);
+    assert!(g.teleop.confirmed_obt_s.unwrap() < seg.executes_obt_s);
+    let (p, c) = (g.teleop.predicted.unwrap(), g.teleop.confirmed.unwrap());
+    let gap: f64 = (0..3)
+        .map(|k| (p.position_m[k] - c.position_m[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!((gap - 0.005).abs() < 5e-4, "{gap}");
+    // The player on board started the stream (its event came down after the delay).
+    poll_for(&mut link, &mut g, DELAY + 0.5);
+    assert!(
+        g.events.iter().any(|e| e.name == "teleop.STREAM_STARTED"),
+        "{:?}",
+        g.events.iter().map(|e| &e.name).collect::<Vec<_>>()
+    );
+    // Stop: teleop.CLEAR and ctrl.STOP in the history, announced with their effect time,
+    // answered after the round trip.
+    let m = link.act(OperatorAction::Stop, &mut g);
+    assert!(m.contains("takes effect on board at"), "{m}");
+    let names: Vec<&str> = g.commands.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["teleop.CLEAR", "ctrl.STOP"]);
+    let sent = g.commands[1].sent_s.unwrap();
+    assert!((g.commands[1].expected_on_board_s.unwrap() - sent - DELAY).abs() < 0.01);
+    poll_for(&mut link, &mut g, 2.0 * DELAY + 0.3);
+    for c in &g.commands {
+        assert_eq!(
+            c.stage(g.now_s),
+            CommandStage::Responded(CmdStatus::Ok),
+            "{c:?}"
+        );
+        assert!(
+            (c.round_trip_s().unwrap() - 2.0 * DELAY).abs() < 0.05,
+            "{c:?}"
+        );
+    }
+}
+
+#[test]
+fn the_monitor_over_a_session_reports_a_dictionary_mismatch_as_a_ground_event() {
+    use ground::monitor::{MonitorLink, SessionLink};
+    let (mut w, mut s) = setup("monitor-mismatch");
+    s.dict = Dictionary::from_json(&wrong_dictionary(), "wrong.json").unwrap();
+    let mut link = SessionLink::new(s, &mut w);
+    let mut g = ground::state::GroundState::new();
+    while link.wire.run.time_s() < 4.0 {
+        link.poll(&mut g, std::time::Duration::from_millis(50));
+    }
+    let e = g
+        .events
+        .iter()
+        .find(|e| e.name == "ground.DICTIONARY_MISMATCH")
+        .expect("mismatch event");
+    assert_eq!(e.severity, kernel::Severity::WarningHi);
+    assert!(e.text.contains("wrong.json"), "{}", e.text);
+}

@@ -208,7 +208,11 @@ fn main() {
                     Some(i) => num(sub.get(i + 1), "--seconds"),
                     None => f64::INFINITY,
                 };
-                let mut link = ground::monitor::LcmLink::new(end, rx, k, &kp);
+                drop((end, rx, k));
+                let (mut s, wire) = g.session();
+                // Warnings go to the monitor's events, not over the screen.
+                s.print_warnings = false;
+                let mut link = ground::monitor::SessionLink::new(s, wire);
                 let mut state = ground::state::GroundState::new();
                 if let Err(e) = ground::monitor::run(&mut link, &mut state, seconds) {
                     fail(e)

@@ -13,9 +13,11 @@
 
 pub mod draw;
 mod lcm_link;
+pub mod session_link;
 
 pub use draw::draw;
 pub use lcm_link::LcmLink;
+pub use session_link::{SessionLink, SessionMonitor};
 
 use crate::state::GroundState;
 use crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
