@@ -17,6 +17,8 @@ use crate::session::{SeqSource, Session, Wire};
 use crate::teleop::{PlanItem, TeleopModel};
 use serde_json::{Value as Json, json};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use testbed::run::{FlightRun, LinkOptions, Options};
 
@@ -61,6 +63,8 @@ pub struct SimWire {
     /// Every downlink frame that reaches the ground is also published here (on
     /// `FSW_DOWNLINK`): a monitor in another process watches the demo.
     pub mirror: Option<lcm::Publisher>,
+    /// When set, stop holding simulated time to the wall clock (the live view was left).
+    pub release_realtime: Option<Arc<AtomicBool>>,
     /// Sample the test bed's truth this often (µs of simulated time; `None`: never):
     /// each sample goes to the ground beside the link ([`Wire::side`]) on
     /// [`crate::plot::TRUTH_CHANNEL`], at once (the test bed is not behind the delay).
@@ -105,6 +109,7 @@ impl SimWire {
             on_tick: None,
             next_tick_us: 0,
             mirror: None,
+            release_realtime: None,
             truth_period_us: None,
             next_truth_us: 0,
             side: Vec::new(),
@@ -162,6 +167,13 @@ impl SimWire {
                 f(&self.run);
             }
         }
+        if self
+            .release_realtime
+            .as_ref()
+            .is_some_and(|r| r.load(Ordering::Relaxed))
+        {
+            self.realtime = None;
+        }
         if let Some((w0, s0)) = self.realtime {
             let ahead = (self.run.time_s() - s0) - w0.elapsed().as_secs_f64();
             if ahead > 0.002 {
@@ -215,6 +227,10 @@ pub struct DemoOptions {
     pub segment_s: f64,
     /// Print the progress bar and the progress lines on stderr.
     pub verbose: bool,
+    /// Show the live monitor (the terminal UI of `ground monitor`) while the demo runs,
+    /// instead of the progress bar (with `realtime`, on a terminal); `q` leaves it and
+    /// lets the demo run on to its end at full speed.
+    pub live: bool,
     /// Makes the figures at the end.
     pub figures: FigureHook,
     /// The dictionary to command with (default: the built-in one).
@@ -262,6 +278,7 @@ impl DemoOptions {
             out: PathBuf::from("demo-out"),
             segment_s: 0.1,
             verbose: true,
+            live: false,
             figures: plot_figures,
             dictionary: None,
             force: false,
@@ -421,6 +438,57 @@ pub fn operator_plan(sc: &sim::Scenario, seg_s: f64, shift_us: u64, end_us: u64)
     out.into_iter().map(PlanItem::Segment).collect()
 }
 
+/// The live view as a [`Session::on_pump`] hook: the session's journal feeds a
+/// [`GroundState`](crate::state::GroundState) drawn on `screen`; the operator's jog and
+/// stop go up through the session; `q` leaves the view (and sets `released`); once
+/// `finished` is set the hook shows the final state until `q`.
+fn live_view(
+    screen: crate::monitor::LiveScreen,
+    delay_s: f64,
+    released: Arc<AtomicBool>,
+    finished: Arc<AtomicBool>,
+    s: &mut Session,
+) -> crate::session::PumpHook {
+    use crate::monitor::OperatorAction;
+    let mut state = crate::state::GroundState::new();
+    state.set_uplink_delay(Some(delay_s));
+    let mut mon = crate::monitor::SessionMonitor::new(s);
+    let mut screen = Some(screen);
+    Box::new(move |s: &mut Session, w: &mut dyn Wire| {
+        let now = w.now_us();
+        mon.feed(s, &mut state, now);
+        let Some(sc) = screen.as_mut() else {
+            return;
+        };
+        let done = finished.load(Ordering::Relaxed);
+        if done {
+            sc.ui.message = "the demo has ended: q shows its summary".into();
+            sc.redraw_soon();
+        }
+        loop {
+            let actions = sc
+                .frame(&state)
+                .unwrap_or_else(|_| vec![OperatorAction::Quit]);
+            for a in actions {
+                if a == OperatorAction::Quit {
+                    screen = None;
+                    released.store(true, Ordering::Relaxed);
+                    s.set_journal(false);
+                    return;
+                }
+                if !done {
+                    sc.ui.message = mon.act(s, w, &mut state, a);
+                    sc.redraw_soon();
+                }
+            }
+            if !done {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    })
+}
+
 /// Runs the demo; `progress` gets the progress lines (the bar goes to stderr when
 /// `verbose`).
 pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
@@ -452,7 +520,24 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
         let bus = lcm::Lcm::new(url).map_err(|e| format!("{url}: {e}"))?;
         wire.mirror = Some(bus.publisher().map_err(|e| e.to_string())?);
     }
-    if o.verbose {
+    // The live view takes the terminal: no progress bar or lines then.
+    let screen = if o.live {
+        match crate::monitor::LiveScreen::start() {
+            Ok(sc) => Some(sc),
+            Err(e) => {
+                if o.verbose {
+                    eprintln!("ground demo: no live view ({e}): the progress bar instead");
+                }
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let verbose = o.verbose && screen.is_none();
+    let released = Arc::new(AtomicBool::new(false));
+    let finished = Arc::new(AtomicBool::new(false));
+    if verbose {
         use std::io::IsTerminal;
         // On a terminal, redrawn at each percent; otherwise a line at each tenth.
         let tty = std::io::stderr().is_terminal();
@@ -481,10 +566,19 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
     let first = wire.run.link_utc_us();
     let dict = o.dictionary.clone().unwrap_or_else(Dictionary::builtin);
     let mut s = Session::new(link_key, dict, SeqSource::Counter(first));
-    s.print_warnings = o.verbose;
+    s.print_warnings = verbose;
+    if let Some(sc) = screen {
+        wire.release_realtime = Some(released.clone());
+        s.on_pump = Some(live_view(
+            sc,
+            o.delay_s,
+            released.clone(),
+            finished.clone(),
+            &mut s,
+        ));
+    }
     let log = o.out.join("demo.lcmlog");
     s.record(&log)?;
-    let verbose = o.verbose;
     let say = |m: &str| {
         if verbose {
             eprintln!("\r\x1b[2K{m}");
@@ -562,6 +656,11 @@ pub fn run(o: &DemoOptions) -> Result<DemoSummary, DemoError> {
     }
     if verbose {
         eprintln!();
+    }
+    // The live view stays on the final state until the operator leaves it.
+    if let Some(mut hook) = s.on_pump.take() {
+        finished.store(true, Ordering::Relaxed);
+        hook(&mut s, &mut wire);
     }
     s.flush_log()?;
     let mut extra_warnings = Vec::new();

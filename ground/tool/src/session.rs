@@ -29,6 +29,9 @@ pub const HEARTBEAT_US: u64 = 1_000_000;
 /// How many messages from beside the link ([`Wire::side`]) a session keeps untaken.
 pub const SIDE_CAPACITY: usize = 4096;
 
+/// What [`Session::pump`] calls at its end ([`Session::on_pump`]).
+pub type PumpHook = Box<dyn FnMut(&mut Session, &mut dyn Wire)>;
+
 /// How many happenings the journal keeps untaken ([`Session::take_journal`]).
 pub const JOURNAL_CAPACITY: usize = 65_536;
 
@@ -261,6 +264,9 @@ pub struct Session {
     /// Print warnings to stderr as they come (the CLI); off: kept for the caller.
     pub print_warnings: bool,
     side: VecDeque<(String, u64, Vec<u8>)>,
+    /// Called at the end of every [`Session::pump`] with the session and its wire (a
+    /// live monitor beside the operations that pump: the demo's terminal UI).
+    pub on_pump: Option<PumpHook>,
     journal: Option<VecDeque<Happening>>,
     /// Happenings dropped from a full journal.
     pub journal_dropped: u64,
@@ -316,6 +322,7 @@ impl Session {
             recorder: None,
             print_warnings: false,
             side: VecDeque::new(),
+            on_pump: None,
             journal: None,
             journal_dropped: 0,
         }
@@ -538,7 +545,14 @@ impl Session {
             }
             self.side.push_back((ch, now, b));
         }
-        frames.iter().filter_map(|f| self.receive(f, now)).collect()
+        let packets = frames.iter().filter_map(|f| self.receive(f, now)).collect();
+        if let Some(mut hook) = self.on_pump.take() {
+            hook(self, wire);
+            if self.on_pump.is_none() {
+                self.on_pump = Some(hook);
+            }
+        }
+        packets
     }
 
     /// The messages that came beside the link (channel, ground time µs, bytes), oldest

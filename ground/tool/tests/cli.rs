@@ -187,3 +187,31 @@ fn the_demo_ends_with_its_json_summary() {
     }
     assert!(d.join("figures/misalignment.svg").exists());
 }
+
+#[test]
+fn the_realtime_demo_without_a_terminal_falls_back_to_the_progress_bar() {
+    let d = dir("demo-rt");
+    let t0 = std::time::Instant::now();
+    let o = ground(&[
+        "demo",
+        "--realtime",
+        "--seconds",
+        "4",
+        "--delay",
+        "0.5",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    check(&o, 0, &[]);
+    // Held to the wall clock, and the progress bar on stderr (no terminal UI).
+    assert!(t0.elapsed().as_secs_f64() > 3.5);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("s simulated"), "{err}");
+    assert!(!err.contains("\u{1b}[?1049h"), "no alternate screen: {err}");
+    let text = String::from_utf8_lossy(&o.stdout);
+    let j: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    assert!(
+        (j["sim_seconds"].as_f64().unwrap() - 4.0).abs() < 0.01,
+        "{j}"
+    );
+}

@@ -273,7 +273,7 @@ fn opt_num(opts: &[(String, String)], name: &str) -> Option<f64> {
 fn demo(args: &[String], g: &Globals) {
     let (opts, pos) = split_opts(
         args,
-        &["--seconds", "--delay", "--out"],
+        &["--seconds", "--delay", "--out", "--mirror"],
         &["--realtime", "--quiet"],
     );
     if !pos.is_empty() {
@@ -284,6 +284,11 @@ fn demo(args: &[String], g: &Globals) {
     o.delay_s = opt_num(&opts, "--delay").or(g.delay_s).unwrap_or(o.delay_s);
     o.realtime = opt(&opts, "--realtime").is_some();
     o.verbose = opt(&opts, "--quiet").is_none();
+    // Real time on a terminal: the live monitor; otherwise (tests, CI) the progress bar.
+    o.live = o.realtime && {
+        use std::io::IsTerminal;
+        std::io::stdin().is_terminal() && std::io::stdout().is_terminal()
+    };
     if let Some(d) = opt(&opts, "--out") {
         o.out = PathBuf::from(d);
     }

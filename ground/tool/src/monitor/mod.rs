@@ -324,6 +324,69 @@ pub trait MonitorLink {
     fn act(&mut self, action: OperatorAction, state: &mut GroundState) -> String;
 }
 
+/// The monitor on a real terminal, a frame at a time (for a caller with its own loop:
+/// the demo's live view). Restores the terminal when dropped.
+pub struct LiveScreen {
+    terminal: ratatui::DefaultTerminal,
+    /// The UI's state (screen, filter, message).
+    pub ui: UiState,
+    next_draw: std::time::Instant,
+}
+
+impl std::fmt::Debug for LiveScreen {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveScreen")
+            .field("ui", &self.ui)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The screen's redraw period.
+pub const FRAME_PERIOD: Duration = Duration::from_millis(100);
+
+impl LiveScreen {
+    /// Takes the terminal over (raw mode, alternate screen).
+    pub fn start() -> std::io::Result<Self> {
+        Ok(Self {
+            terminal: ratatui::try_init()?,
+            ui: UiState::default(),
+            next_draw: std::time::Instant::now(),
+        })
+    }
+
+    /// Draws `state` when a frame is due (or a key came), reads the keys waiting: the
+    /// operator's actions, in order (`Quit` included).
+    pub fn frame(&mut self, state: &GroundState) -> std::io::Result<Vec<OperatorAction>> {
+        use crossterm::event::{self, Event};
+        let mut actions = Vec::new();
+        while event::poll(Duration::ZERO)? {
+            if let Event::Key(k) = event::read()? {
+                if let Some(a) = handle_key(&mut self.ui, k) {
+                    actions.push(a);
+                }
+                self.next_draw = std::time::Instant::now();
+            }
+        }
+        if std::time::Instant::now() >= self.next_draw {
+            let ui = &self.ui;
+            self.terminal.draw(|f| draw(f, state, ui))?;
+            self.next_draw = std::time::Instant::now() + FRAME_PERIOD;
+        }
+        Ok(actions)
+    }
+
+    /// Draws at the next frame whatever the period (after an action's message).
+    pub fn redraw_soon(&mut self) {
+        self.next_draw = std::time::Instant::now();
+    }
+}
+
+impl Drop for LiveScreen {
+    fn drop(&mut self) {
+        ratatui::restore();
+    }
+}
+
 /// The monitor's event loop on a real terminal: polls `link`, draws, reads keys, until
 /// the operator quits (or `seconds` pass). Restores the terminal on the way out.
 pub fn run(
@@ -331,34 +394,17 @@ pub fn run(
     state: &mut GroundState,
     seconds: f64,
 ) -> std::io::Result<()> {
-    use crossterm::event::{self, Event};
-    let mut terminal = ratatui::try_init()?;
-    let mut ui = UiState::default();
+    let mut screen = LiveScreen::start()?;
     let t0 = std::time::Instant::now();
-    let frame_period = Duration::from_millis(100);
-    let result = (|| -> std::io::Result<()> {
-        let mut next_draw = std::time::Instant::now();
-        while t0.elapsed().as_secs_f64() < seconds {
-            link.poll(state, Duration::from_millis(10));
-            if std::time::Instant::now() >= next_draw {
-                terminal.draw(|f| draw(f, state, &ui))?;
-                next_draw = std::time::Instant::now() + frame_period;
+    while t0.elapsed().as_secs_f64() < seconds {
+        link.poll(state, Duration::from_millis(10));
+        for a in screen.frame(state)? {
+            if a == OperatorAction::Quit {
+                return Ok(());
             }
-            while event::poll(Duration::ZERO)? {
-                if let Event::Key(k) = event::read()? {
-                    match handle_key(&mut ui, k) {
-                        Some(OperatorAction::Quit) => return Ok(()),
-                        Some(a) => {
-                            ui.message = link.act(a, state);
-                            next_draw = std::time::Instant::now();
-                        }
-                        None => next_draw = std::time::Instant::now(),
-                    }
-                }
-            }
+            screen.ui.message = link.act(a, state);
+            screen.redraw_soon();
         }
-        Ok(())
-    })();
-    ratatui::restore();
-    result
+    }
+    Ok(())
 }
