@@ -137,6 +137,11 @@ pub fn encode_segment(port: u8, s: &Segment) -> Option<DataPacket> {
     DataPacket::new(port, bytes)
 }
 
+/// The segment a data product carries (the inverse of [`encode_segment`]), if it is one.
+pub fn decode_segment(d: &DataPacket) -> Option<Segment> {
+    postcard::from_bytes::<Segment>(&d.bytes).ok()
+}
+
 /// A duration in seconds (a parameter, checked against its range: 0.05 ..= 30 s) as
 /// microseconds.
 fn seconds_to_us(s: f64) -> u64 {

@@ -203,3 +203,19 @@ fn the_last_segment_ends_the_stream_normally_without_a_timeout() {
     kernel::assert_event!(h, TeleopEvent::StreamEnded { .. });
     kernel::assert_no_event!(h, TeleopEvent::StreamTimeout { .. });
 }
+
+#[test]
+fn a_segment_decodes_from_its_data_product_and_garbage_does_not() {
+    let s = teleop::Segment {
+        t_start_us: 1_234_000,
+        duration_us: 500_000,
+        vx: 0.01,
+        vy: -0.002,
+        yaw_rate: 0.1,
+        last: true,
+    };
+    let d = teleop::encode_segment(3, &s).unwrap();
+    assert_eq!(teleop::decode_segment(&d), Some(s));
+    let bad = kernel::packet::DataPacket::new(3, &[0xff; 3]).unwrap();
+    assert_eq!(teleop::decode_segment(&bad), None);
+}

@@ -89,6 +89,9 @@ pub fn feed_truth(state: &mut GroundState, bytes: &[u8], ground_s: f64) -> bool 
     let Some(t) = m.get("t_s").and_then(|v| v.as_f64()) else {
         return false;
     };
+    // The truth comes at once, beside the delayed link: it does not tell the link's
+    // on-board time (which ages and staleness are measured against).
+    let last_obt = state.link.last_obt_s;
     for (k, v) in &m {
         let (true, Some(v)) = (k.starts_with("testbed."), v.as_f64()) else {
             continue;
@@ -102,6 +105,7 @@ pub fn feed_truth(state: &mut GroundState, bytes: &[u8], ground_s: f64) -> bool 
         };
         state.on_named_sample(k, unit, false, std::slice::from_ref(k), t, &[v], ground_s);
     }
+    state.link.last_obt_s = last_obt;
     true
 }
 

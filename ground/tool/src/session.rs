@@ -64,6 +64,14 @@ pub enum Happening {
         /// Ground time (Unix µs).
         now_us: u64,
     },
+    /// A data product went up (a motion segment, a sequence step); its frame is also a
+    /// [`Happening::Sent`].
+    Data {
+        /// The data product.
+        packet: Box<DataPacket>,
+        /// Ground time (Unix µs).
+        now_us: u64,
+    },
     /// A message beside the link (the test bed's truth).
     Side {
         /// Its LCM channel.
@@ -507,8 +515,15 @@ impl Session {
     pub fn send_data(&mut self, wire: &mut dyn Wire, d: DataPacket) -> Result<(), String> {
         let n = self.seqs.next()?;
         let now = wire.now_us();
+        let copy = self.journal.is_some().then(|| Box::new(d.clone()));
         let f = self.seal_as(n, now, Some(Body::Data(d)))?;
         wire.send(&f);
+        if let Some(packet) = copy {
+            self.note(Happening::Data {
+                packet,
+                now_us: now,
+            });
+        }
         Ok(())
     }
 

@@ -28,6 +28,7 @@ pub struct SessionMonitor {
     pub model: TeleopModel,
     labels: Vec<String>,
     checked_dictionary: bool,
+    teleop_at_us: u64,
 }
 
 fn ground_s(us: u64) -> f64 {
@@ -58,11 +59,36 @@ impl SessionMonitor {
                 Happening::Sent {
                     command: Some((seq, opcode, args)),
                     now_us,
-                } => state.on_command(seq, opcode, &args, ground_s(now_us)),
+                } => {
+                    state.on_command(seq, opcode, &args, ground_s(now_us));
+                    // Named by the session's dictionary (parameter commands included).
+                    if let Some(c) = state.commands.back_mut().filter(|c| c.seq == seq) {
+                        c.name = s.dict.command_name(opcode);
+                    }
+                }
                 Happening::Sent {
                     command: None,
                     now_us,
                 } => state.on_frame_sent(ground_s(now_us)),
+                Happening::Data { packet, now_us } => {
+                    // Segments sent by anyone on the session (the demo's operator, a
+                    // script) drive the model too; the monitor's own jogs are in it.
+                    if packet.port == topology::flight::MOTION_DATA_PORT {
+                        if let (Some(seg), Some(sent)) =
+                            (teleop::decode_segment(&packet), s.on_board_us(now_us))
+                        {
+                            if !self.model.segments().iter().any(|p| p.seg == seg) {
+                                let d = s.one_way_delay_us().unwrap_or(0);
+                                self.model.sent(seg, sent, sent + d);
+                                self.labels.push(format!(
+                                    "op {:+.1} {:+.1} mm/s",
+                                    seg.vx * 1e3,
+                                    seg.vy * 1e3
+                                ));
+                            }
+                        }
+                    }
+                }
                 Happening::Side {
                     channel,
                     bytes,
@@ -91,7 +117,11 @@ impl SessionMonitor {
             );
         }
         state.tick(ground_s(now_us));
-        self.update_teleop(s, state, now_us);
+        // The teleoperation view: ten times a second is enough for the eye.
+        if now_us >= self.teleop_at_us {
+            self.teleop_at_us = now_us + 100_000;
+            self.update_teleop(s, state, now_us);
+        }
     }
 
     fn update_teleop(&mut self, s: &Session, state: &mut GroundState, now_us: u64) {
@@ -137,6 +167,15 @@ impl SessionMonitor {
                     .unwrap_or_default(),
             })
             .collect();
+        // What is still to come first (soonest at the top), then what has played.
+        tv.segments.sort_by(|a, b| {
+            let done = |v: &SegmentView| {
+                matches!(v.state, SegmentState::Executed | SegmentState::Cancelled)
+            };
+            (done(a), a.executes_obt_s)
+                .partial_cmp(&(done(b), b.executes_obt_s))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
         let end = self
             .model
             .segments()
@@ -145,9 +184,9 @@ impl SessionMonitor {
             .max()
             .unwrap_or(0);
         tv.path_ahead = (0..)
-            .map(|k| now + k * 100_000)
+            .map(|k| now + k * 250_000)
             .take_while(|t| *t <= end)
-            .take(200)
+            .take(40)
             .filter_map(|t| self.model.predicted_pose(t))
             .map(|p| [p.p.x, p.p.y, p.p.z])
             .collect();
@@ -168,6 +207,7 @@ impl SessionMonitor {
         };
         let now = wire.now_us();
         self.feed(s, state, now);
+        self.update_teleop(s, state, now);
         msg
     }
 
@@ -178,7 +218,7 @@ impl SessionMonitor {
             match s.send_command(wire, name, &[]) {
                 Ok(c) => {
                     eff = s.on_board_us(c.expected_on_board_us);
-                    out.push(format!("{name} seq {}", c.seq));
+                    out.push(name.to_string());
                 }
                 Err(e) => out.push(format!("{name} not sent: {e}")),
             }
@@ -187,7 +227,7 @@ impl SessionMonitor {
             self.model.stop(e);
         }
         format!(
-            "STOP sent ({}): takes effect on board at {} (in {:.1} s)",
+            "STOP ({}): takes effect on board at {} (in {:.1} s)",
             out.join(", "),
             eff.map_or("-".into(), |e| format!("{:.1} s", e as f64 * 1e-6)),
             s.one_way_delay_s()
