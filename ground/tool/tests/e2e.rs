@@ -578,13 +578,29 @@ fn the_monitor_over_a_session_shows_what_came_down_and_carries_out_jog_and_stop(
     );
     // Stop: teleop.CLEAR and ctrl.STOP in the history, announced with their effect time,
     // answered after the round trip.
+    let shown = g.teleop.stop_effect_obt_s.unwrap();
+    let now = link.wire.run.time_s();
+    assert!((shown - (now + DELAY)).abs() < 0.05, "{shown} vs {now}");
     let m = link.act(OperatorAction::Stop, &mut g);
     assert!(m.contains("takes effect on board at"), "{m}");
+    // It takes effect when shown: the player clears on board then.
+    let first = g.events.len();
     let names: Vec<&str> = g.commands.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(names, ["teleop.CLEAR", "ctrl.STOP"]);
     let sent = g.commands[1].sent_s.unwrap();
     assert!((g.commands[1].expected_on_board_s.unwrap() - sent - DELAY).abs() < 0.01);
     poll_for(&mut link, &mut g, 2.0 * DELAY + 0.3);
+    let cleared = g
+        .events
+        .iter()
+        .skip(first)
+        .find(|e| e.name == "teleop.CLEARED")
+        .expect("the stop's effect came down");
+    assert!(
+        (cleared.obt_s - shown).abs() < 0.1,
+        "{} vs {shown}",
+        cleared.obt_s
+    );
     for c in &g.commands {
         assert_eq!(
             c.stage(g.now_s),

@@ -117,6 +117,12 @@ impl SessionMonitor {
             );
         }
         state.tick(ground_s(now_us));
+        // When a stop sent now takes effect: the session knows the flight clock's
+        // offset and the delay better than the state's estimate of on-board time.
+        if let (Some(now), Some(d)) = (s.on_board_us(now_us), s.one_way_delay_us()) {
+            state.teleop.stop_effect_obt_s = Some((now + d) as f64 * 1e-6);
+            state.teleop.stop_effect_in_s = Some(d as f64 * 1e-6);
+        }
         // The teleoperation view: ten times a second is enough for the eye.
         if now_us >= self.teleop_at_us {
             self.teleop_at_us = now_us + 100_000;
