@@ -405,7 +405,68 @@ fn the_shortened_demo_corrects_the_misalignment_commanded_from_the_ground() {
     );
     let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
     assert!(events.contains("seq.COMPLETED"));
-    assert_eq!(j["figures"], serde_json::json!([]));
+    // The figures, made from the log by plot: SVG and PNG of each, in OUT/figures.
+    let figs: Vec<PathBuf> = j["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| PathBuf::from(p.as_str().unwrap()))
+        .collect();
+    assert_eq!(figs, s.figures);
+    for stem in [
+        "misalignment",
+        "force",
+        "correction",
+        "stiffness",
+        "trajectory",
+    ] {
+        for ext in ["svg", "png"] {
+            let p = out.join("figures").join(format!("{stem}.{ext}"));
+            assert!(figs.contains(&p), "{} not in {figs:?}", p.display());
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 1000,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    // The misalignment figure has the estimate and the test bed's truth, the truth
+    // recorded beside the link (its own channel of the log, not through the flight).
+    let svg = std::fs::read_to_string(out.join("figures/misalignment.svg")).unwrap();
+    assert!(svg.contains("alpha_e (estimate"), "no estimate legend");
+    assert!(svg.contains("alpha (truth, test bed)"), "no truth legend");
+    assert!(
+        svg.matches("<polyline").count() >= 3,
+        "estimates and truth lines"
+    );
+    let g = ground::plot::state_from_log(
+        &s.log,
+        Some(&ground::keyfile::load(&out.join("demo-link.key")).unwrap()),
+        "FSW_DOWNLINK",
+    )
+    .unwrap();
+    let truth = g.series("testbed.TRUE_ALPHA_DEG").unwrap().to_vec();
+    let est = g.series("reg.ALPHA_E_DEG").unwrap().to_vec();
+    assert!(
+        truth.len() > 2000 && !est.is_empty(),
+        "{} {}",
+        truth.len(),
+        est.len()
+    );
+    // It starts at the scenario's 14 deg and ends at the run's final truth.
+    assert!((truth[0].1.abs() - 14.0).abs() < 0.5, "{:?}", truth[0]);
+    let final_truth = j["final_true_misalignment_deg"].as_f64().unwrap();
+    assert!(
+        (truth.last().unwrap().1 - final_truth).abs() < 0.2,
+        "{:?} vs {final_truth}",
+        truth.last()
+    );
+    // The flight never saw it: no flight channel of that name.
+    assert!(
+        Dictionary::builtin()
+            .channel_id("testbed.TRUE_ALPHA_DEG")
+            .is_none()
+    );
     for k in [
         "sim_seconds",
         "wall_seconds",
@@ -443,4 +504,131 @@ fn the_demo_wire_mirrors_the_downlink_for_a_monitor_elsewhere() {
     }
     assert!(n > 10);
     assert_eq!(n, s.stats.frames_down);
+}
+
+#[test]
+fn the_monitor_over_a_session_shows_what_came_down_and_carries_out_jog_and_stop() {
+    use ground::monitor::{JogAxis, MonitorLink, OperatorAction, SessionLink};
+    use ground::state::{CommandStage, GroundState, SegmentState};
+    let (mut w, s) = setup("monitor");
+    let mut link = SessionLink::new(s, &mut w);
+    let mut g = GroundState::new();
+    let poll_for = |link: &mut SessionLink<&mut SimWire>, g: &mut GroundState, secs: f64| {
+        let end = link.wire.run.time_s() + secs;
+        while link.wire.run.time_s() < end {
+            link.poll(g, std::time::Duration::from_millis(50));
+        }
+    };
+    poll_for(&mut link, &mut g, 3.0);
+    // What the session authenticated is in the state: values, events, link delay.
+    assert!(g.link.frames_received > 10, "{:?}", g.link);
+    assert_eq!(g.link.frames_received, link.session.stats.frames_down);
+    assert!(
+        (g.link.min_delay_s.unwrap() - DELAY).abs() < 0.01,
+        "{:?}",
+        g.link
+    );
+    assert!(g.channels.len() > 10 && g.channel("ctrl.NORMAL_FORCE").is_some());
+    assert!(g.channel("arm.TIP_POSE").is_some() && g.teleop.confirmed.is_some());
+    assert!(g.link.frames_sent > 0, "heartbeats go up");
+    assert!(
+        g.events
+            .iter()
+            .any(|e| e.name == "ground.DICTIONARY_MATCHES")
+    );
+    // A jog: a teleop segment in flight, executing one delay plus the lead from now.
+    let ob_now = link.wire.run.time_s();
+    let m = link.act(
+        OperatorAction::Jog {
+            axis: JogAxis::X,
+            step_m: 0.005,
+        },
+        &mut g,
+    );
+    assert!(m.starts_with("jog +x 5.0 mm"), "{m}");
+    assert_eq!(g.teleop.segments.len(), 1);
+    let seg = g.teleop.segments[0].clone();
+    assert_eq!(seg.state, SegmentState::Sent);
+    assert!(
+        (seg.executes_obt_s - (ob_now + DELAY + 0.5)).abs() < 0.1,
+        "{} vs {ob_now}",
+        seg.executes_obt_s
+    );
+    assert!((seg.duration_s - 0.5).abs() < 1e-9);
+    // The model moves at once by the jog's end; the segment goes on board, then plays.
+    poll_for(&mut link, &mut g, DELAY + 0.1);
+    assert_eq!(g.teleop.segments[0].state, SegmentState::OnBoard);
+    poll_for(&mut link, &mut g, 1.2);
+    // The jog has played by the model; telemetry still confirms a pose from before it
+    // (a delay old): the predicted pose is the confirmed one moved by the jog's 5 mm.
+    assert_eq!(g.teleop.segments[0].state, SegmentState::Executed);
+    assert!(g.teleop.confirmed_obt_s.unwrap() < seg.executes_obt_s);
+    let (p, c) = (g.teleop.predicted.unwrap(), g.teleop.confirmed.unwrap());
+    let gap: f64 = (0..3)
+        .map(|k| (p.position_m[k] - c.position_m[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!((gap - 0.005).abs() < 5e-4, "{gap}");
+    // The player on board started the stream (its event came down after the delay).
+    poll_for(&mut link, &mut g, DELAY + 0.5);
+    assert!(
+        g.events.iter().any(|e| e.name == "teleop.STREAM_STARTED"),
+        "{:?}",
+        g.events.iter().map(|e| &e.name).collect::<Vec<_>>()
+    );
+    // Stop: teleop.CLEAR and ctrl.STOP in the history, announced with their effect time,
+    // answered after the round trip.
+    let shown = g.teleop.stop_effect_obt_s.unwrap();
+    let now = link.wire.run.time_s();
+    assert!((shown - (now + DELAY)).abs() < 0.05, "{shown} vs {now}");
+    let m = link.act(OperatorAction::Stop, &mut g);
+    assert!(m.contains("takes effect on board at"), "{m}");
+    // It takes effect when shown: the player clears on board then.
+    let first = g.events.len();
+    let names: Vec<&str> = g.commands.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["teleop.CLEAR", "ctrl.STOP"]);
+    let sent = g.commands[1].sent_s.unwrap();
+    assert!((g.commands[1].expected_on_board_s.unwrap() - sent - DELAY).abs() < 0.01);
+    poll_for(&mut link, &mut g, 2.0 * DELAY + 0.3);
+    let cleared = g
+        .events
+        .iter()
+        .skip(first)
+        .find(|e| e.name == "teleop.CLEARED")
+        .expect("the stop's effect came down");
+    assert!(
+        (cleared.obt_s - shown).abs() < 0.1,
+        "{} vs {shown}",
+        cleared.obt_s
+    );
+    for c in &g.commands {
+        assert_eq!(
+            c.stage(g.now_s),
+            CommandStage::Responded(CmdStatus::Ok),
+            "{c:?}"
+        );
+        assert!(
+            (c.round_trip_s().unwrap() - 2.0 * DELAY).abs() < 0.05,
+            "{c:?}"
+        );
+    }
+}
+
+#[test]
+fn the_monitor_over_a_session_reports_a_dictionary_mismatch_as_a_ground_event() {
+    use ground::monitor::{MonitorLink, SessionLink};
+    let (mut w, mut s) = setup("monitor-mismatch");
+    s.dict = Dictionary::from_json(&wrong_dictionary(), "wrong.json").unwrap();
+    let mut link = SessionLink::new(s, &mut w);
+    let mut g = ground::state::GroundState::new();
+    while link.wire.run.time_s() < 4.0 {
+        link.poll(&mut g, std::time::Duration::from_millis(50));
+    }
+    let e = g
+        .events
+        .iter()
+        .find(|e| e.name == "ground.DICTIONARY_MISMATCH")
+        .expect("mismatch event");
+    assert_eq!(e.severity, kernel::Severity::WarningHi);
+    assert!(e.text.contains("wrong.json"), "{}", e.text);
 }
