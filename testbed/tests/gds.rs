@@ -210,7 +210,14 @@ fn the_f_prime_gds_commands_and_monitors_the_flight_software() {
     std::fs::write(
         dir.join("test_flight_gds.py"),
         r#"
+import time
+
 def test_noop_and_telemetry(fprime_test_api):
+    # The fixture's ZMQ sockets connect as the test starts, and a message sent before the
+    # connection is up is dropped (ZMQ's slow joiner): wait until telemetry comes in, then a
+    # moment more for the outgoing socket, before the first command.
+    assert fprime_test_api.await_telemetry("fp_framer.FRAMES", start=0, timeout=10) is not None
+    time.sleep(1.0)
     fprime_test_api.send_and_assert_command("cmd_disp.NOOP", commander="cmd_disp", max_delay=2.0)
     # Three commands came through the GDS so far: two by fprime-cli, this one. (The count
     # can go down before the completion event does, so search from the test's start.)
