@@ -279,6 +279,17 @@ fn stage_style(s: CommandStage) -> Style {
     }
 }
 
+/// A sequence number in the 5 columns the table gives it: whole up to 99999, else its
+/// last four digits after an ellipsis (the session's numbers persist across runs and grow
+/// long; the last digits tell neighbouring commands apart).
+fn short_seq(seq: u32) -> String {
+    if seq < 100_000 {
+        seq.to_string()
+    } else {
+        format!("\u{2026}{:04}", seq % 10_000)
+    }
+}
+
 fn commands(frame: &mut Frame, area: Rect, state: &GroundState, ui: &UiState) {
     let now = state.now_s;
     let shown: Vec<_> = state
@@ -298,7 +309,7 @@ fn commands(frame: &mut Frame, area: Rect, state: &GroundState, ui: &UiState) {
                 format!("{} {}", c.name, c.args.join(" "))
             };
             Row::new(vec![
-                Cell::from(format!("{}", c.seq)),
+                Cell::from(short_seq(c.seq)),
                 Cell::from(name),
                 Cell::from(stage.name()).style(stage_style(stage)),
                 Cell::from(rel(now, Some(c.queued_s))),
@@ -628,4 +639,17 @@ fn teleop(frame: &mut Frame, area: Rect, state: &GroundState, ui: &UiState) {
             }
         });
     frame.render_widget(canvas, right);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::short_seq;
+
+    #[test]
+    fn long_sequence_numbers_keep_their_last_digits() {
+        assert_eq!(short_seq(42), "42");
+        assert_eq!(short_seq(99_999), "99999");
+        assert_eq!(short_seq(1_234_567_890), "\u{2026}7890");
+        assert_eq!(short_seq(1_234_560_007), "\u{2026}0007");
+    }
 }
