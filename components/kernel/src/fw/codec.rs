@@ -390,7 +390,7 @@ const KINDS: [PacketKind; 5] = [
 ];
 
 /// Decodes a packet from exactly `bytes` as postcard would (bytes left over are an
-/// error). See [`decode_into`], which [`Packet::decode_into`] uses: no packet is moved.
+/// error). See [`decode_into`], which [`Packet::decode_from`](crate::packet::Packet::decode_from) uses: no packet is moved.
 pub fn decode(bytes: &[u8]) -> Result<Packet, CodecError> {
     let mut p = Packet {
         header: Header {
