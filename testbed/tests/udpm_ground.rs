@@ -9,7 +9,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::process::{Command, Stdio};
-use std::time::Duration;
 
 mod common;
 
@@ -22,35 +21,7 @@ fn the_ground_tool_commands_sequences_and_teleoperates_through_the_relay() {
     let (dir, key) = fresh_key(&ground, "fsw-udpm-ground");
     let g_url = "udpm://239.255.76.67:7743?ttl=0&recv_buf_size=2097152";
     let f_url = "udpm://239.255.76.67:7744?ttl=0&recv_buf_size=2097152";
-    let scenario = testbed::run::scenario_dir().join("correction_14.toml");
-    let _flight = Kill(
-        Command::new(env!("CARGO_BIN_EXE_flight"))
-            .args(["--sim"])
-            .arg(&scenario)
-            .args(["--seconds", "60", "--link", f_url, "--key"])
-            .arg(&key)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    let _relay = Kill(
-        Command::new(&ground)
-            .args([
-                "relay",
-                "--ground",
-                g_url,
-                "--flight",
-                f_url,
-                "--up-delay",
-                "1.0",
-                "--down-delay",
-                "1.0",
-            ])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    std::thread::sleep(Duration::from_millis(1500));
+    let (_flight, _relay) = flight_and_relay(&ground, &key, 60, (g_url, f_url), (1.0, 1.0));
     // The link's traffic on the ground's bus, recorded while the first commands go.
     let log = dir.join("link.lcmlog");
     let mut recorder = Command::new(&ground)

@@ -7,8 +7,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::process::Command;
 
 mod common;
 
@@ -21,35 +20,7 @@ fn flight_relay_and_ground_as_processes_round_trip_in_the_two_delays() {
     let (_dir, key) = fresh_key(&ground, "fsw-udpm-link");
     let g_url = "udpm://239.255.76.67:7741?ttl=0&recv_buf_size=2097152";
     let f_url = "udpm://239.255.76.67:7742?ttl=0&recv_buf_size=2097152";
-    let scenario = testbed::run::scenario_dir().join("correction_14.toml");
-    let _flight = Kill(
-        Command::new(env!("CARGO_BIN_EXE_flight"))
-            .args(["--sim"])
-            .arg(&scenario)
-            .args(["--seconds", "30", "--link", f_url, "--key"])
-            .arg(&key)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    let _relay = Kill(
-        Command::new(&ground)
-            .args([
-                "relay",
-                "--ground",
-                g_url,
-                "--flight",
-                f_url,
-                "--up-delay",
-                "1.0",
-                "--down-delay",
-                "1.5",
-            ])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    std::thread::sleep(Duration::from_millis(1500));
+    let (_flight, _relay) = flight_and_relay(&ground, &key, 30, (g_url, f_url), (1.0, 1.5));
     let cmd = |args: &[&str]| {
         let o = Command::new(&ground)
             .args(["--link", g_url, "--key"])

@@ -3,7 +3,8 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
 
 /// Panics unless this runs inside a private network namespace (loopback only).
 pub fn require_netns() {
@@ -68,4 +69,38 @@ pub fn fresh_key(ground: &std::path::Path, name: &str) -> (PathBuf, PathBuf) {
             .success()
     );
     (dir, key)
+}
+
+/// The flight software (`flight --sim correction_14 --link F_URL`) for `seconds`, and
+/// `ground relay` between the ground's bus `g_url` and the flight's `f_url` with the two
+/// delays; both killed when dropped. Returns once the relay has had time to start.
+pub fn flight_and_relay(
+    ground: &std::path::Path,
+    key: &std::path::Path,
+    seconds: u32,
+    (g_url, f_url): (&str, &str),
+    (up_delay_s, down_delay_s): (f64, f64),
+) -> (Kill, Kill) {
+    let scenario = testbed::run::scenario_dir().join("correction_14.toml");
+    let flight = Kill(
+        Command::new(env!("CARGO_BIN_EXE_flight"))
+            .args(["--sim"])
+            .arg(&scenario)
+            .args(["--seconds", &seconds.to_string(), "--link", f_url, "--key"])
+            .arg(key)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let relay = Kill(
+        Command::new(ground)
+            .args(["relay", "--ground", g_url, "--flight", f_url])
+            .args(["--up-delay", &up_delay_s.to_string()])
+            .args(["--down-delay", &down_delay_s.to_string()])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    (flight, relay)
 }
