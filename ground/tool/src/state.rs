@@ -788,14 +788,10 @@ mod tests {
     use kernel::{Time, TimeBase, TlmValue, Value};
 
     fn id_of(name: &str) -> u32 {
-        let (inst, ch) = name.split_once('.').unwrap();
-        let i = instances().iter().find(|i| i.name == inst).unwrap();
-        let c = i
-            .channels
-            .iter()
-            .find(|c| kernel::dictionary::screaming(c.name) == ch)
-            .unwrap();
-        i.base + c.local
+        static DICT: std::sync::OnceLock<crate::dict::Dictionary> = std::sync::OnceLock::new();
+        DICT.get_or_init(crate::dict::Dictionary::builtin)
+            .channel_id(name)
+            .unwrap()
     }
 
     fn tlm(entries: &[(&str, f64, TlmValue)]) -> Packet {

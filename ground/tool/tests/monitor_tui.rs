@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
-use ground::client::{encode_command, instances};
+use ground::client::encode_command;
 use ground::monitor::{self, JogAxis, OperatorAction, Tab, UiState};
 use ground::state::{GroundState, SegmentState, SegmentView, TeleopPose};
 use kernel::{CmdStatus, Severity};
@@ -13,14 +13,10 @@ use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 
 fn id(name: &str) -> u32 {
-    let (inst, ch) = name.split_once('.').unwrap();
-    let i = instances().iter().find(|i| i.name == inst).unwrap();
-    let c = i
-        .channels
-        .iter()
-        .find(|c| kernel::dictionary::screaming(c.name) == ch)
-        .unwrap();
-    i.base + c.local
+    static DICT: std::sync::OnceLock<ground::dict::Dictionary> = std::sync::OnceLock::new();
+    DICT.get_or_init(ground::dict::Dictionary::builtin)
+        .channel_id(name)
+        .unwrap()
 }
 
 /// A state as after a few seconds of a run: telemetry, events, commands, rejects.

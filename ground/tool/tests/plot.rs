@@ -5,7 +5,6 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use ground::client::instances;
 use ground::plot::{self, PlotError};
 use ground::state::GroundState;
 use kernel::packet::{Body, Packet, TlmEntry, TlmPacket};
@@ -13,14 +12,10 @@ use kernel::{Time, TimeBase, TlmValue, Value};
 use std::path::Path;
 
 fn id(name: &str) -> u32 {
-    let (inst, ch) = name.split_once('.').unwrap();
-    let i = instances().iter().find(|i| i.name == inst).unwrap();
-    let c = i
-        .channels
-        .iter()
-        .find(|c| kernel::dictionary::screaming(c.name) == ch)
-        .unwrap();
-    i.base + c.local
+    static DICT: std::sync::OnceLock<ground::dict::Dictionary> = std::sync::OnceLock::new();
+    DICT.get_or_init(ground::dict::Dictionary::builtin)
+        .channel_id(name)
+        .unwrap()
 }
 
 /// One telemetry packet at on-board time `t` of a run where the estimate converges.
