@@ -5,9 +5,9 @@
 //! with arguments (their `OpCodeCompleted` events come down), `fprime-cli events` and
 //! `fprime-cli channels` decode names and values (structured channels included), a pytest
 //! with the `fprime_test_api` fixture sends commands and awaits telemetry, and the GDS's
-//! logs hold no error or traceback; the GDS is stopped and started again and the flight
-//! reconnects and is commanded through the new one. Every process started is stopped (its process group
-//! killed). Skipped when the venv has no fprime-gds, except under `CI=true`, where that
+//! logs hold no error or traceback. (Reconnection after the GDS goes away is tested
+//! against a fake peer in `gds_link.rs`.) Every process started is stopped (its process
+//! group killed). Skipped when the venv has no fprime-gds, except under `CI=true`, where that
 //! fails.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
