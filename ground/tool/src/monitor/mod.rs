@@ -12,11 +12,9 @@
 //!   draws, reads keys and hands each action to the link.
 
 pub mod draw;
-mod lcm_link;
 pub mod session_link;
 
 pub use draw::draw;
-pub use lcm_link::LcmLink;
 pub use session_link::{SessionLink, SessionMonitor};
 
 use crate::state::GroundState;
