@@ -11,6 +11,7 @@
 use crate::SimFlight;
 use crate::hardware::{FaultKind, SimHardware, TRUTH_CHANNELS};
 use kernel::packet::{Body, CommandPacket, Packet};
+use kernel::rt::Phase;
 use kernel::svc::sequencer;
 use kernel::time::{Clock, SimClock};
 use kernel::{TlmValue, Value};
@@ -20,7 +21,9 @@ use sim::driver::OperatorModel;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use teleop::Segment;
-use topology::flight::{FlightConfig, LinkConfig, MOTION_DATA_PORT};
+use topology::flight::{
+    FlightConfig, FlightGroup0, FlightGroup1, FlightHooks, LinkConfig, MOTION_DATA_PORT,
+};
 
 /// The most uplink packets the in-process link delivers per 1 ms cycle (the rest waits).
 pub const MAX_UPLINK_PER_TICK: usize = 8;
@@ -41,6 +44,8 @@ pub struct Options {
     pub csv_rate_hz: f64,
     /// Hold the 1 kHz rate against the wall clock instead of running as fast as possible.
     pub realtime: bool,
+    /// How the wall-clock run uses threads (each rate group its own, by default).
+    pub rt: RealtimeOptions,
     /// Let the controller apply the registration's correction.
     pub correction: bool,
     /// Registration's stiffness compensation (eq. 1 of the paper).
@@ -113,6 +118,7 @@ impl Options {
             telemetry_csv: None,
             csv_rate_hz: 100.0,
             realtime: false,
+            rt: RealtimeOptions::default(),
             correction: true,
             compensation: true,
             vel_max_deg_s: None,
@@ -124,6 +130,28 @@ impl Options {
             startup_on_board: true,
         }
     }
+}
+
+/// How a wall-clock run uses the machine (`flight --realtime`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RealtimeOptions {
+    /// All rate groups on one thread, in lockstep (the comparison: a slow member delays
+    /// the 1 kHz group); also what a telemetry CSV needs (it reads every group each tick).
+    pub one_thread: bool,
+    /// The threads' scheduling: SCHED_FIFO priority of the 1 kHz group (each slower group
+    /// one less), CPU pinning and memory locking (see `kernel::rt::RtConfig`).
+    pub threads: kernel::rt::RtConfig,
+}
+
+/// What a wall-clock run achieved: the 1 kHz group's driver, and with a thread per group,
+/// every group's.
+pub struct RealtimeRun {
+    /// The 1 kHz group's driver (the whole deployment's, on one thread).
+    pub fast: kernel::svc::driver::DriverStats,
+    /// Each group's thread, with a thread per group.
+    pub groups: Option<kernel::rt::RtReport>,
+    /// Each group's cycle record (longest cycle, cycles over their period).
+    pub cycles: Vec<kernel::svc::GroupStats>,
 }
 
 /// The operator's side of the link, in process: turns the scenario's operator model into
@@ -172,7 +200,7 @@ impl Feeder {
 
     /// Sends what is due by `now_us` (the operator works `lead` ahead of the robot), at
     /// most [`MAX_UPLINK_PER_TICK`] segments (the rest goes at the next cycle).
-    fn feed(&mut self, now_us: u64, topo: &mut SimFlight) {
+    fn feed(&mut self, now_us: u64, topo: &mut impl UplinkSink) {
         let mut sent = 0;
         if now_us >= self.next_beat_us {
             // The ground's heartbeat: keeps the link up while no motion flows.
@@ -260,33 +288,62 @@ pub fn uplink_frame(topo: &mut SimFlight, bytes: &[u8]) {
     topo.propagate();
 }
 
+/// Where the in-process ground's frames go in: the whole deployment (lockstep), or the
+/// view of the uplink's rate group (on its thread, in real time).
+trait UplinkSink {
+    /// The on-board time now.
+    fn now(&self) -> kernel::Time;
+    /// Hands one frame to the secure uplink and routes what follows.
+    fn frame(&mut self, bytes: &[u8]);
+}
+
+impl UplinkSink for SimFlight {
+    fn now(&self) -> kernel::Time {
+        self.bus.now
+    }
+    fn frame(&mut self, bytes: &[u8]) {
+        uplink_frame(self, bytes);
+    }
+}
+
+impl UplinkSink for FlightGroup1<'_, SimHardware> {
+    fn now(&self) -> kernel::Time {
+        self.bus.now
+    }
+    fn frame(&mut self, bytes: &[u8]) {
+        let (c, mut ctx) = self.uplink.split(&mut *self.bus);
+        c.on_frame(&mut ctx, 0, bytes);
+        self.propagate();
+    }
+}
+
 /// Sends one packet (or, with `None`, a heartbeat) up the in-process link: encoded
 /// (header, postcard, CRC32) as the ground does, sealed in an authenticated frame, handed
 /// to the secure uplink, and everything that follows routed.
 fn uplink_packet(
-    topo: &mut SimFlight,
+    topo: &mut impl UplinkSink,
     g: &mut InProcessGround,
     body: Option<Body>,
 ) -> Result<(), String> {
     let mut buf = [0u8; kernel::packet::MAX_PACKET];
     let n = match body {
-        Some(body) => Packet::new(0, topo.bus.now, body)
+        Some(body) => Packet::new(0, topo.now(), body)
             .encode(&mut buf)
             .map_err(|e| e.to_string())?,
         None => 0,
     };
-    let t = topo.bus.now.as_micros().saturating_add(g.utc_offset_us);
+    let t = topo.now().as_micros().saturating_add(g.utc_offset_us);
     g.seq += 1;
     let payload = buf.get(..n).unwrap_or_default();
     link::frame::seal(&g.key, link::Direction::Up, g.seq, t, payload, &mut g.frame)
         .ok_or("packet too long for a frame")?;
-    uplink_frame(topo, &g.frame);
+    topo.frame(&g.frame);
     Ok(())
 }
 
 /// One operator segment up the link: an uplink data product for the deframer's motion port
 /// (no command, so no response comes back down for it).
-fn uplink_segment(topo: &mut SimFlight, g: &mut InProcessGround, s: &Segment) {
+fn uplink_segment(topo: &mut impl UplinkSink, g: &mut InProcessGround, s: &Segment) {
     if let Some(d) = teleop::encode_segment(MOTION_DATA_PORT, s) {
         let _ = uplink_packet(topo, g, Some(Body::Data(d)));
     }
@@ -329,6 +386,17 @@ pub struct FlightRun {
     desired_slot: usize,
     alpha_slot: usize,
     cut_slot: usize,
+}
+
+/// The global id of a telemetry channel by dictionary name (`ctrl.MODE`).
+fn channel_id(name: &str) -> Option<u32> {
+    let (inst, chan) = name.split_once('.')?;
+    let i = SimFlight::INSTANCES.iter().find(|i| i.name == inst)?;
+    let c = i
+        .channels
+        .iter()
+        .find(|c| kernel::dictionary::screaming(c.name) == chan)?;
+    Some(i.base + c.local)
 }
 
 fn slot_index(name: &str) -> Result<usize, String> {
@@ -542,7 +610,7 @@ impl FlightRun {
     pub fn step(&mut self) {
         let now = self.clock.now();
         let us = now.as_micros();
-        self.feeder.feed(us, &mut self.topo);
+        self.feeder.feed(us, &mut *self.topo);
         self.topo.bus.now = now;
         if let Some(t) = &mut self.transport {
             let topo = &mut self.topo;
@@ -644,20 +712,165 @@ impl FlightRun {
         self.wall_s += t0.elapsed().as_secs_f64();
     }
 
-    /// Runs to the end: in simulated time, or holding 1 kHz against the wall clock.
-    pub fn run(&mut self) -> Option<kernel::svc::driver::DriverStats> {
+    /// Runs to the end: in simulated time, or holding 1 kHz against the wall clock (each
+    /// rate group on its own thread unless `rt.one_thread`, or a telemetry CSV is written).
+    pub fn run(&mut self) -> Option<RealtimeRun> {
         self.wall = std::time::Instant::now();
-        if self.options.realtime || self.options.link.is_some() || self.options.gds.is_some() {
-            self.topo.timer = kernel::svc::driver::monotonic_ns;
-            let remaining = self.end_us.saturating_sub(self.clock.now().as_micros()) / 1000;
-            let cfg = kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1));
-            let t0 = std::time::Instant::now();
-            let stats = kernel::svc::driver::run(cfg, remaining, |_| self.step());
-            self.wall_s += t0.elapsed().as_secs_f64();
-            Some(stats)
-        } else {
+        if !(self.options.realtime || self.options.link.is_some() || self.options.gds.is_some()) {
             self.run_until(f64::INFINITY);
-            None
+            return None;
+        }
+        self.topo.timer = kernel::svc::driver::monotonic_ns;
+        let remaining = self.end_us.saturating_sub(self.clock.now().as_micros()) / 1000;
+        let t0 = std::time::Instant::now();
+        let run = if self.options.rt.one_thread || self.csv.is_some() {
+            let cfg = kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1));
+            let fast = kernel::svc::driver::run(cfg, remaining, |_| self.step());
+            RealtimeRun {
+                fast,
+                groups: None,
+                cycles: self.topo.group_stats().to_vec(),
+            }
+        } else {
+            self.run_threaded(remaining)
+        };
+        self.wall_s += t0.elapsed().as_secs_f64();
+        Some(run)
+    }
+
+    /// The wall-clock run with a thread per rate group: the test bed's own work goes into
+    /// hooks on the groups' threads (the operator's frames and the links' receive before
+    /// the links' group, their transmit after it; the run's figures after the 1 kHz group
+    /// and the registration's).
+    fn run_threaded(&mut self, ticks: u64) -> RealtimeRun {
+        let start = self.clock.now();
+        let period = SimFlight::BASE_PERIOD_US;
+        let ids = |name: &str| channel_id(name).unwrap_or(u32::MAX);
+        let (mode_id, ferr_id, desired_id, cut_id, alpha_id) = (
+            ids("ctrl.MODE"),
+            ids("ctrl.FORCE_ERROR"),
+            ids("ctrl.DESIRED_FORCE"),
+            ids("ctrl.CUT_DISTANCE"),
+            ids("reg.ALPHA_E_DEG"),
+        );
+        let scalar = |slots: &[kernel::TlmSlot], id: u32| {
+            slots
+                .iter()
+                .find(|s| s.id == id && s.valid)
+                .and_then(|s| s.value.as_scalar())
+        };
+        // The ground link's two ends are used by two groups' threads.
+        let io = std::sync::Mutex::new((self.transport.take(), self.gds.take()));
+        let lock = || io.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let Self { feeder, stats, .. } = self;
+        let Stats {
+            force_sq,
+            true_force_sq,
+            force_n,
+            alpha_abs,
+            beta_abs,
+            cut,
+            est,
+        } = stats;
+        let mut g0 = |v: &mut FlightGroup0<'_, SimHardware>, phase: Phase, k: u64| {
+            if phase != Phase::After || k % 10 != 0 {
+                return;
+            }
+            let truth = v.hw.comp.hardware().truth();
+            alpha_abs.push(truth.alpha_deg.abs() as f32);
+            beta_abs.push(truth.beta_deg.abs() as f32);
+            let slots = v.ctrl.telemetry();
+            cut.push(scalar(slots, cut_id).map_or(0.0, |x| x.as_f64()));
+            if scalar(slots, mode_id) == Some(Value::U8(controller::Mode::Cutting as u8)) {
+                if let (Some(e), Some(d)) = (scalar(slots, ferr_id), scalar(slots, desired_id)) {
+                    *force_sq += e.as_f64().powi(2);
+                    *true_force_sq += (truth.normal_force_n - d.as_f64()).powi(2);
+                    *force_n += 1;
+                }
+            }
+        };
+        let mut g1 = |v: &mut FlightGroup1<'_, SimHardware>, phase: Phase, k: u64| {
+            let now = start.add_micros(k.saturating_mul(period));
+            match phase {
+                Phase::Before => {
+                    v.bus.now = now;
+                    feeder.feed(now.as_micros(), v);
+                    let mut io = lock();
+                    let (transport, gds) = &mut *io;
+                    if let Some(t) = transport {
+                        t.end
+                            .recv(std::time::Duration::ZERO, MAX_RX_PER_TICK, &mut |b| {
+                                v.frame(b);
+                            });
+                    }
+                    if let Some(g) = gds {
+                        for _ in 0..MAX_RX_PER_TICK {
+                            let Some((chunk, n)) = g.recv() else { break };
+                            let (c, mut ctx) = v.fp_deframer.split(&mut *v.bus);
+                            c.on_bytes(&mut ctx, 0, chunk.get(..n).unwrap_or_default());
+                            v.propagate();
+                        }
+                    }
+                }
+                Phase::After => {
+                    if let Some(a) = scalar(v.reg.telemetry(), alpha_id) {
+                        let a = a.as_f64();
+                        est.0 += a;
+                        est.1 += a * a;
+                        est.2 += 1;
+                    }
+                    let mut io = lock();
+                    let (transport, gds) = &mut *io;
+                    while let Some(f) = v.fp_framer.comp.pop_frame() {
+                        if let Some(g) = gds.as_mut() {
+                            g.send(f);
+                        }
+                    }
+                    while let Some(f) = v.downlink.comp.pop() {
+                        if let Some(t) = transport.as_mut() {
+                            t.end.send(&f);
+                        }
+                    }
+                    if let Some(t) = transport {
+                        // Persist the highest accepted uplink number as soon as it moves.
+                        let h = v.uplink.comp.highest();
+                        if h != t.persisted && ground::keyfile::write_counter(&t.persist, h).is_ok()
+                        {
+                            t.persisted = h;
+                        }
+                    }
+                }
+            }
+        };
+        let mut hooks = FlightHooks {
+            g0: Some(&mut g0),
+            g1: Some(&mut g1),
+            g2: None,
+        };
+        let report = self
+            .topo
+            .run_threaded(&self.options.rt.threads, start, ticks, &mut hooks);
+        let (transport, gds) = io
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        self.transport = transport;
+        self.gds = gds;
+        self.clock.set_micros(start.as_micros() + ticks * period);
+        let fast = report
+            .groups
+            .first()
+            .map(|g| g.driver.clone())
+            .unwrap_or_else(|| {
+                kernel::svc::driver::run(
+                    kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1)),
+                    0,
+                    |_| {},
+                )
+            });
+        RealtimeRun {
+            fast,
+            cycles: self.topo.group_stats().to_vec(),
+            groups: Some(report),
         }
     }
 
@@ -669,7 +882,7 @@ impl FlightRun {
         let step = seq.first().ok_or("no command")?;
         self.topo.bus.now = self.clock.now();
         uplink_packet(
-            &mut self.topo,
+            &mut *self.topo,
             &mut self.feeder.ground,
             Some(Body::Command(step.cmd.clone())),
         )
@@ -891,7 +1104,7 @@ impl FlightRun {
             "estimates": self.topo.reg.comp.estimator().counters().estimates,
             "faults": faults,
             "events": sev,
-            "dropped": self.topo.bus.total_dropped(),
+            "dropped": self.topo.total_dropped(),
             "frames_down": self.topo.downlink.comp.frames,
             "bytes_down": self.topo.downlink.comp.bytes,
         })
@@ -942,16 +1155,60 @@ pub fn run(options: Options) -> Result<serde_json::Value, String> {
     if let Some(g) = &r.gds {
         s["gds"] = g.summary();
     }
-    if let Some(st) = rt {
-        s["realtime"] = json!({
-            "achieved_hz": st.achieved_hz(),
-            "slips": st.slips,
-            "late_p50_us": st.late_percentile_us(0.5),
-            "late_p99_us": st.late_percentile_us(0.99),
-            "late_max_us": st.max_late_ns / 1000,
-        });
+    if let Some(rt) = rt {
+        s["realtime"] = realtime_json(&rt);
     }
     Ok(s)
+}
+
+/// The `realtime` part of the run summary: the 1 kHz group's figures (the keys of the
+/// one-thread driver, kept), and with a thread per group, each group's.
+pub fn realtime_json(rt: &RealtimeRun) -> serde_json::Value {
+    let st = &rt.fast;
+    let mut j = json!({
+        "threads": if rt.groups.is_some() { "per_group" } else { "one" },
+        "achieved_hz": st.achieved_hz(),
+        "slips": st.slips,
+        "late_p50_us": st.late_percentile_us(0.5),
+        "late_p99_us": st.late_percentile_us(0.99),
+        "late_max_us": st.max_late_ns / 1000,
+    });
+    let cycle = |i: usize| rt.cycles.get(i).copied().unwrap_or_default();
+    if let Some(r) = &rt.groups {
+        j["memory_locked"] = match r.memory_locked {
+            Ok(b) => json!(b),
+            Err(e) => json!(format!("refused (OS error {e})")),
+        };
+        j["groups"] = r
+            .groups
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                let d = &g.driver;
+                json!({
+                    "hz": 1e6 / (SimFlight::BASE_PERIOD_US * g.divisor) as f64,
+                    "achieved_hz": d.achieved_hz(),
+                    "slips": d.slips,
+                    "late_p50_us": d.late_percentile_us(0.5),
+                    "late_p99_us": d.late_percentile_us(0.99),
+                    "late_max_us": d.max_late_ns / 1000,
+                    "max_cycle_us": cycle(i).max_ns / 1000,
+                    "cycles_over_period": cycle(i).slips,
+                    "fifo_priority": g.priority,
+                    "priority_refused": g.priority_error,
+                    "cpu": g.cpu,
+                })
+            })
+            .collect();
+    } else {
+        j["max_cycle_us"] = json!(
+            rt.cycles
+                .iter()
+                .map(|c| c.max_ns / 1000)
+                .collect::<Vec<_>>()
+        );
+    }
+    j
 }
 
 /// The scenario directory of the repository.

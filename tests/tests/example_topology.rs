@@ -68,13 +68,15 @@ fn runs_n_ticks_and_data_flows_through_every_port_kind() {
     let mut clock = SimClock::new();
     run(&mut topo, &mut clock, 1000);
     assert_eq!(topo.ticks, 1000);
-    // Counter (sync, 1 kHz) -> doubler (async queue, drained each tick) -> accumulator.
+    // Counter (sync, 1 kHz) -> doubler (async queue, drained each tick) -> accumulator
+    // (100 Hz, across groups through a FIFO: its last cycle, at tick 990, took the doubled
+    // counts of ticks 0..=990, the counter's 1..=991; the last 9 wait for its next cycle).
     assert_eq!(tlm(&topo, "counter.COUNT"), Value::U32(1000));
-    let expected_sum: u64 = (1..=1000u64).map(|c| 2 * c).sum();
+    let expected_sum: u64 = (1..=991u64).map(|c| 2 * c).sum();
     assert_eq!(tlm(&topo, "acc.SUM"), Value::U64(expected_sum));
     // The health pings the queued doubler every 100 ms and it answers.
     assert_eq!(tlm(&topo, "health.LATE_PINGS"), Value::U32(0));
-    assert_eq!(topo.bus.total_dropped(), 0);
+    assert_eq!(topo.total_dropped(), 0);
     // Telemetry packets and the threshold event reached the ground.
     let pkts = downlinked(&topo);
     assert!(pkts.iter().any(|p| matches!(p.body, Body::Telemetry(_))));
@@ -150,7 +152,7 @@ fn commands_get_the_right_responses_and_bad_input_loses_nothing_else() {
     assert_eq!(topo.prm_db.comp.entries(), &[(0x1000, Value::U32(3))]);
     // The deployment kept running through all of it.
     assert_eq!(topo.ticks, 210);
-    assert_eq!(topo.bus.total_dropped(), 0);
+    assert_eq!(topo.total_dropped(), 0);
 }
 
 #[test]

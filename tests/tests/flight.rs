@@ -216,7 +216,7 @@ fn a_nan_from_the_sensor_is_a_fault_and_the_controller_holds() {
     assert_eq!(r.tlm("arm.FAULTED"), Some(Value::Bool(false)));
     assert!(!faults.iter().any(|n| n.starts_with("arm.")), "{faults:?}");
     assert_eq!(r.topo.ticks, ticks + 1000);
-    assert_eq!(r.topo.bus.total_dropped(), 0);
+    assert_eq!(r.topo.total_dropped(), 0);
 }
 
 #[test]
@@ -281,7 +281,7 @@ fn a_joint_limit_clamps_the_target_with_an_event() {
     assert!(tlm(&r, "arm.LIMIT_HITS") >= 1.0);
     // The arm stays enabled and healthy; the loop goes on.
     assert_eq!(r.tlm("arm.FAULTED"), Some(Value::Bool(false)));
-    assert_eq!(r.topo.bus.total_dropped(), 0);
+    assert_eq!(r.topo.total_dropped(), 0);
 }
 
 #[test]
@@ -361,5 +361,5 @@ fn operator_motion_comes_up_the_link_as_data_products_without_responses() {
     assert!(data > 100.0, "{data} data products");
     assert_eq!(tlm(&r, "deframer.COMMANDS"), 0.0);
     assert!(r.tlm("teleop.VX").is_some_and(|v| v.as_f64() != 0.0));
-    assert_eq!(r.topo.bus.total_dropped(), 0);
+    assert_eq!(r.topo.total_dropped(), 0);
 }

@@ -89,6 +89,25 @@ fn the_dot_draws_every_connection_with_its_kind() {
     let feedback = Flight::CONNECTIONS.iter().filter(|c| c.feedback).count();
     assert!(feedback > 0);
     assert_eq!(dot.matches("(feedback)").count(), feedback);
-    let queued = Flight::CONNECTIONS.iter().filter(|c| c.queued).count();
+    let queued = Flight::CONNECTIONS
+        .iter()
+        .filter(|c| c.queued && c.cross.is_empty())
+        .count();
     assert_eq!(dot.matches("style=dashed]").count(), queued);
+    // Between rate groups: drawn bold, labelled with how they are queued.
+    let cross = Flight::CONNECTIONS
+        .iter()
+        .filter(|c| !c.cross.is_empty())
+        .count();
+    assert!(cross > 0);
+    assert_eq!(dot.matches(", across groups)").count(), cross);
+    let latest = Flight::CONNECTIONS
+        .iter()
+        .filter(|c| c.cross == "latest")
+        .count();
+    assert_eq!(
+        latest, 3,
+        "arm state and wrench to registration, its correction back"
+    );
+    assert_eq!(dot.matches("(latest, across groups)").count(), latest);
 }

@@ -228,14 +228,14 @@ impl Component for Accumulator {
 #[derive(Debug, Default)]
 pub struct Ground {
     /// Frames received, oldest first (at most [`Ground::KEEP`]).
-    pub frames: heapless::Deque<Frame, 64>,
+    pub frames: heapless::Deque<Frame, 128>,
     /// Frames received in all.
     pub received: u64,
 }
 
 impl Ground {
     /// How many frames the ground keeps.
-    pub const KEEP: usize = 64;
+    pub const KEEP: usize = 128;
 
     /// Input port: one downlinked frame.
     pub fn on_frame(&mut self, _ctx: &mut Ctx<'_, Self>, _port: PortNum, f: &Frame) {
@@ -275,8 +275,8 @@ kernel::topology! {
         instances {
             counter: Counter = 0x1000 { Value[0] => doubler.input[0] },
             doubler: Doubler = 0x2000 {
-                Doubled[0] -> acc.on_value[0],
-                Pong[0] -> health.on_pong[0],
+                Doubled[0] -> acc.on_value[0] fifo(16),
+                Pong[0] -> health.on_pong[0] fifo(4),
             },
             acc: Accumulator = 0x3000 {},
             cmd_disp: Dispatcher = 0x0100_0000 { Status[0] -> framer.on_response[0] },

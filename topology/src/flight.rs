@@ -3,12 +3,19 @@
 //! real WAM/JR3 driver, or the test bed's simulated hardware; flight code never links the
 //! simulator). It is built from a named configuration, [`FlightConfig`].
 //!
-//! Rate groups: 1 kHz (teleop player, hardware, arm driver, F/T sensor, controller, and
-//! the arm driver's actuation `arm.actuate`, in that order: the reading the hardware takes
-//! at tick k gives the joint command of tick k, which the hardware applies at its next
-//! cycle, as libbarrett reads, computes and writes in one cycle), 100 Hz (registration,
-//! as in the paper; the sequencer), 10 Hz (telemetry, health, the services' own
-//! telemetry).
+//! Rate groups, each on its own thread in real time (the faster preempts the slower):
+//! 1 kHz (teleop player, hardware, arm driver, F/T sensor, controller, and the arm
+//! driver's actuation `arm.actuate`, in that order: the reading the hardware takes at tick
+//! k gives the joint command of tick k, which the hardware applies at its next cycle, as
+//! libbarrett reads, computes and writes in one cycle); 100 Hz (registration, as in the
+//! paper; both links' receive and transmit paths, the dispatcher, the sequencer and the
+//! event log, so that a command's response goes down in the cycle it is made); 10 Hz
+//! (telemetry packing, health, parameters). What crosses between groups is queued as
+//! declared: the arm's state and the wrench reach registration as latest values, its
+//! correction reaches the controller as a latest value (at the start of the next 1 kHz
+//! cycle), the pongs and the telemetry packets through FIFOs, the motion segments and the
+//! pings through the async inputs' FIFOs; commands, events and responses through the
+//! kernel's channels between groups (`kernel::cross`).
 //!
 //! Operator motion enters through the uplink path, as over the real link: each segment is
 //! an uplink data product (`Body::Data`, see [`kernel::packet::DataPacket`]) that the
@@ -73,17 +80,17 @@ kernel::topology! {
                 Command[0] -> hw.on_joint_cmd[0] feedback,
                 State[0] -> ft.on_arm_state[0],
                 State[0] -> ctrl.on_arm_state[0],
-                State[0] -> reg.on_arm_state[0],
+                State[0] -> reg.on_arm_state[0] latest,
             },
             ft: FtSensor = 0x3000 {
                 Wrench[0] -> ctrl.on_wrench[0],
-                Wrench[1] -> reg.on_wrench[0],
+                Wrench[1] -> reg.on_wrench[0] latest,
             },
             ctrl: HybridController = 0x4000 { Target[0] -> arm.on_target[0] },
-            reg: RegistrationComponent = 0x5000 { Correction[0] -> ctrl.on_correction[0] feedback },
+            reg: RegistrationComponent = 0x5000 { Correction[0] -> ctrl.on_correction[0] latest },
             teleop: TeleopPlayer = 0x6000 {
                 Motion[0] -> ctrl.on_motion[0],
-                Pong[0] -> health.on_pong[0],
+                Pong[0] -> health.on_pong[0] fifo(4),
             },
             cmd_disp: Dispatcher = 0x0100_0000 {
                 Status[0] -> framer.on_response[0],
@@ -92,7 +99,7 @@ kernel::topology! {
             },
             seq: Sequencer = 0x0101_0000 { Command[0] => cmd_disp.cmd_in[1] },
             evlog: EventLog = 0x0102_0000 { Event[0] -> fp_framer.on_event[0] },
-            tlm_chan: TlmChan = 0x0103_0000 { Packet[0] -> fp_framer.on_tlm[0] },
+            tlm_chan: TlmChan = 0x0103_0000 { Packet[0] -> fp_framer.on_tlm[0] fifo(64) },
             prm_db: ParamDb = 0x0104_0000 {},
             rg: RateGroups = 0x0105_0000 {},
             health: Health = 0x0106_0000 { Ping[0] => teleop.ping_in[0] },
@@ -122,8 +129,8 @@ kernel::topology! {
         }
         rate_groups(base_period_us = 1000) {
             1: [teleop, hw, arm, ft, ctrl, arm.actuate],
-            10: [reg, uplink, deframer, fp_deframer, cmd_disp, seq],
-            100: [tlm_chan, health, evlog, fp_framer, framer, prm_db, downlink],
+            10: [reg, uplink, deframer, fp_deframer, cmd_disp, seq, evlog, fp_framer, framer, downlink],
+            100: [tlm_chan, health, prm_db],
         }
     }
 }

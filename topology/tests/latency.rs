@@ -76,7 +76,7 @@ fn a_step_in_the_target_at_tick_k_is_the_hardware_command_of_tick_k() {
         Some(at_k)
     );
     assert_eq!(topo.hw.comp.command().q, at_k);
-    assert_eq!(topo.bus.total_dropped(), 0);
+    assert_eq!(topo.total_dropped(), 0);
 }
 
 #[test]

@@ -243,14 +243,18 @@ fn ports(c: &mut Criterion) {
         // What the schedule does after `src` runs: its outbox, what that made `dst` send,
         // and the services only if anything waits for them.
         let mut p = pair();
-        b.iter(|| {
-            {
-                let (_, mut ctx) = p.src.split(&mut p.bus);
-                ctx.send(SrcOut::Sync(0, black_box(3)));
-            }
-            p.route_after_src();
-        });
-        assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+        {
+            // The 1 kHz group's view: what its thread owns.
+            let (mut g0, _) = p.groups();
+            b.iter(|| {
+                {
+                    let (_, mut ctx) = g0.src.split(&mut *g0.bus);
+                    ctx.send(SrcOut::Sync(0, black_box(3)));
+                }
+                g0.route_after_src();
+            });
+        }
+        assert!(p.dst.comp.sum > 0 && p.total_dropped() == 0);
     });
     g.bench_function(
         "sync port: send + full routing (every outbox and service)",
@@ -263,7 +267,7 @@ fn ports(c: &mut Criterion) {
                 }
                 p.propagate();
             });
-            assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+            assert!(p.dst.comp.sum > 0 && p.total_dropped() == 0);
         },
     );
     g.throughput(criterion::Throughput::Elements(16));
@@ -280,7 +284,7 @@ fn ports(c: &mut Criterion) {
                 }
                 p.propagate();
             });
-            assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+            assert!(p.dst.comp.sum > 0 && p.total_dropped() == 0);
         },
     );
     g.bench_function("direct function calls (16, baseline)", |b| {
@@ -304,7 +308,7 @@ fn ports(c: &mut Criterion) {
             let (c, mut ctx) = p.dst.split(&mut p.bus);
             c.dispatch(&mut ctx);
         });
-        assert!(p.dst.comp.sum > 0 && p.bus.total_dropped() == 0);
+        assert!(p.dst.comp.sum > 0 && p.total_dropped() == 0);
     });
     g.finish();
 }
@@ -317,7 +321,7 @@ fn commands(c: &mut Criterion) {
             let mut p = pair();
             let cmd = CommandPacket::new(0x1000, 1, &[5]).unwrap();
             b.iter(|| p.command(0, black_box(cmd.clone())));
-            assert!(p.src.comp.total > 0 && p.bus.total_dropped() == 0);
+            assert!(p.src.comp.total > 0 && p.total_dropped() == 0);
         },
     );
     g.bench_function(
@@ -359,7 +363,7 @@ fn events(c: &mut Criterion) {
             }
             p.propagate();
         });
-        assert!(p.null.comp.n > 0 && p.bus.total_dropped() == 0);
+        assert!(p.null.comp.n > 0 && p.total_dropped() == 0);
     });
     g.finish();
 }

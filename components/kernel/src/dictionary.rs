@@ -101,6 +101,7 @@ pub fn deployment_json(d: &DeploymentDef) -> Json {
                 "to": port_ref(&c.to),
                 "kind": if c.queued { "async" } else { "sync" },
                 "feedback": c.feedback,
+                "cross": c.cross,
             })
         })
         .collect();
@@ -108,11 +109,14 @@ pub fn deployment_json(d: &DeploymentDef) -> Json {
     j["rate_groups"] = d
         .rate_groups
         .iter()
-        .map(|g| {
+        .enumerate()
+        .map(|(gi, g)| {
             let hz = 1e6 / (d.base_period_us as f64 * g.divisor as f64);
             json!({
                 "divisor": g.divisor,
                 "rate_hz": hz,
+                "instances": d.instances.iter().zip(d.instance_groups)
+                    .filter(|(_, x)| **x == gi).map(|(i, _)| i.name).collect::<Vec<_>>(),
                 "members": g.members.iter().map(|m| {
                     if m.entry == "schedule" { m.instance.to_string() } else { format!("{}.{}", m.instance, m.entry) }
                 }).collect::<Vec<_>>(),
@@ -158,7 +162,10 @@ pub fn to_dot(d: &DeploymentDef) -> String {
     for (g, group) in d.rate_groups.iter().enumerate() {
         let hz = 1e6 / (d.base_period_us as f64 * group.divisor as f64);
         let _ = writeln!(s, "  subgraph cluster_{g} {{");
-        let _ = writeln!(s, "    label=\"{hz} Hz\"; style=dashed; color=\"#888888\";");
+        let _ = writeln!(
+            s,
+            "    label=\"rate group {g}: {hz} Hz (a thread in real time)\"; style=dashed; color=\"#888888\";"
+        );
         for m in group.members {
             if placed.contains(&m.instance) {
                 continue;
@@ -168,22 +175,27 @@ pub fn to_dot(d: &DeploymentDef) -> String {
                 placed.push(inst.name);
             }
         }
+        // Instances outside every group's schedule run in the group of their callers (or
+        // the dispatcher's): drawn there, dotted.
+        for (i, inst) in d.instances.iter().enumerate() {
+            if !placed.contains(&inst.name) && d.instance_groups.get(i) == Some(&g) {
+                let _ = writeln!(
+                    s,
+                    "    {} [label=\"{}\\n{} (called, not scheduled)\", style=\"rounded,dotted\"];",
+                    inst.name,
+                    inst.name,
+                    inst.ty.replace('"', "'"),
+                );
+                placed.push(inst.name);
+            }
+        }
         let _ = writeln!(s, "  }}");
     }
-    let _ = writeln!(s, "  subgraph cluster_ports {{");
-    let _ = writeln!(
-        s,
-        "    label=\"called through ports only\"; style=dashed; color=\"#888888\";"
-    );
-    for inst in d.instances {
-        if !placed.contains(&inst.name) {
-            node(&mut s, inst);
-        }
-    }
-    let _ = writeln!(s, "  }}");
     for c in d.connections {
         let style = if c.feedback {
             ", style=dotted, color=\"#c0392b\", fontcolor=\"#c0392b\""
+        } else if !c.cross.is_empty() {
+            ", style=bold, color=\"#1f6fb2\", fontcolor=\"#1f6fb2\""
         } else if c.queued {
             ", style=dashed"
         } else {
@@ -191,7 +203,7 @@ pub fn to_dot(d: &DeploymentDef) -> String {
         };
         let _ = writeln!(
             s,
-            "  {} -> {} [label=\"{}[{}] {} {}[{}]{}\"{style}];",
+            "  {} -> {} [label=\"{}[{}] {} {}[{}]{}{}\"{style}];",
             c.from.instance,
             c.to.instance,
             c.from.port,
@@ -200,6 +212,11 @@ pub fn to_dot(d: &DeploymentDef) -> String {
             c.to.port,
             c.to.index,
             if c.feedback { " (feedback)" } else { "" },
+            if c.cross.is_empty() {
+                String::new()
+            } else {
+                format!(" ({}, across groups)", c.cross)
+            },
         );
     }
     let _ = writeln!(s, "}}");

@@ -29,6 +29,11 @@ pub mod svc;
 
 #[cfg(feature = "std")]
 pub mod active;
+#[cfg(feature = "std")]
+pub mod cross;
+#[cfg(feature = "std")]
+#[allow(unsafe_code)]
+pub mod rt;
 // The std tools below run off the flight run path, over the static descriptors.
 #[cfg(feature = "std")]
 #[allow(clippy::indexing_slicing, clippy::cast_possible_truncation)]

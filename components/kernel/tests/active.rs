@@ -200,10 +200,10 @@ kernel::topology! {
             source: Source = 0x1000 { Value[0] => worker.input[0] },
             worker: Active<Worker> = 0x2000 {
                 Product[0] -> collector.on_product[0],
-                Pong[0] -> health.on_pong[0],
+                Pong[0] -> health.on_pong[0] fifo(4),
             },
             collector: Collector = 0x3000 {},
-            cmd_disp: Dispatcher = 0x0100_0000 { Status[0] -> collector.on_status[0] },
+            cmd_disp: Dispatcher = 0x0100_0000 { Status[0] -> collector.on_status[0] fifo(16) },
             evlog: EventLog = 0x0101_0000 {},
             tlm_chan: TlmChan = 0x0102_0000 {},
             prm_db: ParamDb = 0x0103_0000 {},
@@ -352,12 +352,8 @@ fn an_active_members_outputs_are_delivered_before_the_next_member_runs() {
     let mut clock = SimClock::new();
     let mut after_worker = 0u32;
     for _ in 0..200 {
-        t.tick_traced(clock.now(), |t, member| {
-            assert_eq!(
-                t.undelivered(),
-                0,
-                "after {member}: messages left undelivered"
-            );
+        t.tick_traced(clock.now(), |undelivered, member| {
+            assert_eq!(undelivered, 0, "after {member}: messages left undelivered");
             if member == "worker" {
                 after_worker += 1;
             }

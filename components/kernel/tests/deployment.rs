@@ -297,7 +297,8 @@ fn parameters_are_saved_and_loaded_again_at_start() {
         assert_eq!(d.toy.comp.gain, 1.0, "the default");
         d.send(TOY_GAIN_SET, 1, &postcard(&7.5f64));
         d.send(PRM_SAVE, 2, &[]);
-        d.run(10);
+        // The response goes down with the framer's group (every 100 ticks).
+        d.run(100);
         assert_eq!(d.response(2), Some(CmdStatus::Ok));
     }
     let mut d = deployment(Sequencer::from_text("", &[]), Some(&path));
@@ -383,13 +384,14 @@ fn an_overrunning_rate_group_raises_cycle_slips_and_counts_them() {
     assert_eq!(d.rg.comp.max_ns()[0], 3_000_000);
     d.run(99);
     assert_eq!(d.rg.comp.slips()[0], 100);
+    // The events go down with the framer's group (at tick 100).
+    d.run(1);
     let ev = d.ground_events_named("rg.CYCLE_SLIP");
     assert_eq!(ev.len(), 20, "throttled to 20");
     assert_eq!(
         &ev[0].args[..],
         &[Value::U8(0), Value::U64(3000), Value::U64(1000)]
     );
-    d.run(1);
     // Tick 100 slipped too before the telemetry service packed.
     assert_eq!(d.ground_tlm("rg.SLIPS"), Some(Value::U32(101)));
     assert_eq!(
@@ -408,15 +410,19 @@ fn health_pings_the_queued_component_and_warns_when_it_stops_answering() {
     // Take the toy out of its rate group's reach: its ping queue is no longer drained.
     for _ in 0..50 {
         let now = kernel::Time::from_micros(kernel::TimeBase::Sim, d.ticks * 1000);
-        d.bus.now = now;
-        let (c, mut ctx) = d.health.split(&mut d.bus);
-        kernel::Component::schedule(c, &mut ctx);
+        {
+            let (_, g1, _) = d.groups();
+            g1.bus.now = now;
+            let (c, mut ctx) = g1.health.split(&mut *g1.bus);
+            kernel::Component::schedule(c, &mut ctx);
+        }
         d.propagate();
         d.ticks += 1;
     }
-    d.run(10);
+    // Events go down with the framer's group (every 100 ticks).
+    d.run(100);
     assert!(!d.ground_events_named("health.PING_LATE").is_empty());
-    d.run(30);
+    d.run(100);
     assert_eq!(d.ground_events_named("health.PING_RECOVERED").len(), 1);
 }
 
@@ -442,8 +448,8 @@ fn the_same_commands_give_bit_identical_downlink() {
 
 /// Run to completion: everything a member sends (output ports, events, responses,
 /// parameter updates, and the telemetry service's packets) is delivered before the next
-/// member runs, for every member of every rate group, while commands, a sequence and
-/// telemetry flow.
+/// member runs (within its group, or into the channel to another group), for every member
+/// of every rate group, while commands, a sequence and telemetry flow.
 #[test]
 fn every_output_of_a_member_is_delivered_before_the_next_member_runs() {
     let text = "R0 toy.SET 1\nR0.01 toy.GAIN_PRM_SET 2.5\nR0.02 toy.SPAM\nR0.02 toy.FAIL\n";
@@ -453,12 +459,11 @@ fn every_output_of_a_member_is_delivered_before_the_next_member_runs() {
     let mut checked = std::collections::BTreeMap::<&'static str, u64>::new();
     for _ in 0..2000 {
         let now = Time::from_micros(TimeBase::Sim, d.ticks * TestDeployment::BASE_PERIOD_US);
-        d.tick_traced(now, |t, member| {
+        let tick = d.ticks;
+        d.tick_traced(now, |undelivered, member| {
             assert_eq!(
-                t.undelivered(),
-                0,
-                "after {member} at tick {}: messages left undelivered",
-                t.ticks
+                undelivered, 0,
+                "after {member} at tick {tick}: messages left undelivered in its group"
             );
             *checked.entry(member).or_default() += 1;
         });

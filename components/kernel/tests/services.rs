@@ -510,13 +510,24 @@ fn param_db_missing_file_warns_and_save_without_file_fails_cleanly() {
 
 #[test]
 fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
+    // Each group records into its shared record (its own thread in real time); the service
+    // reports what every group recorded, once a cycle of its own group.
+    let g0 = kernel::cross::SharedStats::new();
+    let g1 = kernel::cross::SharedStats::new();
     let mut h = Harness::new(RateGroups::new());
-    h.invoke(|c, ctx| c.record(ctx, 0, 400_000, 1_000_000));
-    h.invoke(|c, ctx| c.record(ctx, 1, 2_000_000, 10_000_000));
+    let report = |h: &mut Harness<RateGroups>| {
+        let (s0, s1) = (g0.load(1_000_000), g1.load(10_000_000));
+        h.invoke(|c, ctx| c.report(ctx, 0, s0));
+        h.invoke(|c, ctx| c.report(ctx, 1, s1));
+    };
+    g0.record(400_000, 1_000_000);
+    g1.record(2_000_000, 10_000_000);
+    report(&mut h);
     kernel::assert_no_event!(h, RateGroupEvent::CycleSlip { .. });
     assert_eq!(h.tlm_last(RateGroupTlm::MaxTimeUs), [400, 2000, 0, 0]);
-    h.invoke(|c, ctx| c.record(ctx, 0, 1_500_000, 1_000_000));
-    h.invoke(|c, ctx| c.record(ctx, 0, 700_000, 1_000_000));
+    g0.record(1_500_000, 1_000_000);
+    g0.record(700_000, 1_000_000);
+    report(&mut h);
     let e = kernel::assert_event!(h, RateGroupEvent::CycleSlip { .. });
     assert_eq!(e.severity(), Severity::WarningHi);
     assert_eq!(
@@ -538,12 +549,41 @@ fn rate_groups_record_max_time_and_raise_a_slip_for_an_overrun() {
         [1500, 2000, 0, 0],
         "the max stays"
     );
-    assert_eq!(
-        h.tlm_history(RateGroupTlm::MaxTimeUs).len(),
-        3,
-        "on change: 400, 2000, 1500"
-    );
     assert_eq!(h.tlm(RateGroupTlm::Cycles), Some(4));
+    // Nothing new: no new event, no new telemetry.
+    let before = h.tlm_history(RateGroupTlm::Cycles).len();
+    report(&mut h);
+    assert_eq!(h.tlm_history(RateGroupTlm::Cycles).len(), before);
+    assert_eq!(
+        kernel::count_events!(h, RateGroupEvent::CycleSlip { .. }),
+        1
+    );
+}
+
+#[test]
+fn rate_groups_report_missed_deadlines_and_a_refused_priority_once() {
+    let g0 = kernel::cross::SharedStats::new();
+    let mut h = Harness::new(RateGroups::new());
+    g0.missed(3);
+    g0.set_realtime_refused(1);
+    h.invoke(|c, ctx| c.report(ctx, 0, g0.load(1_000_000)));
+    let e = kernel::assert_event!(h, RateGroupEvent::NoRealtime { .. });
+    assert_eq!(e, RateGroupEvent::NoRealtime { group: 0, errno: 1 });
+    assert_eq!(e.severity(), Severity::WarningLo);
+    assert_eq!(
+        kernel::assert_event!(h, RateGroupEvent::DeadlinesMissed { .. }),
+        RateGroupEvent::DeadlinesMissed {
+            group: 0,
+            missed: 3
+        }
+    );
+    assert_eq!(h.tlm(RateGroupTlm::DeadlineMisses), Some(3));
+    h.invoke(|c, ctx| c.report(ctx, 0, g0.load(1_000_000)));
+    assert_eq!(
+        kernel::count_events!(h, RateGroupEvent::NoRealtime { .. }),
+        1,
+        "said once"
+    );
 }
 
 // ---------------------------------------------------------------- health

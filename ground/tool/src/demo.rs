@@ -191,7 +191,8 @@ impl Wire for SimWire {
 
     fn recv(&mut self, wait: Duration, f: &mut dyn FnMut(&[u8])) {
         let end = self.run.time_s() + wait.as_secs_f64().max(0.001) - 1e-9;
-        while self.inbox.is_empty() && self.run.time_s() < end {
+        // Never past the run's end: the demo simulates what it was asked to, no more.
+        while self.inbox.is_empty() && self.run.time_s() < end && !self.run.done() {
             self.step();
         }
         for b in self.inbox.drain(..) {

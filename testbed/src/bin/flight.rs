@@ -4,7 +4,7 @@
 //! flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R]
 //!        [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human]
 //!        [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]]
-//!        [--gds HOST:PORT]
+//!        [--gds HOST:PORT] [--one-thread] [--rt-priority P] [--cpus LIST] [--mlockall]
 //! flight dictionary [--format native|fprime]  # the flight deployment's dictionary (no
 //!                               # simulator entry); fprime: as an F Prime JSON dictionary
 //!                               # for the F Prime GDS
@@ -19,6 +19,12 @@
 //! --dictionary D.json --framing-selection fprime --ip-address HOST --ip-port PORT`, with
 //! `D.json` from `flight dictionary --format fprime`) as its TCP client, speaking F Prime
 //! framing and packets, and reconnects if the GDS goes away.
+//! In real time each rate group runs on its own thread (the 1 kHz group preempts the
+//! others): `--rt-priority P` asks SCHED_FIFO priority P for the 1 kHz group (one less for
+//! each slower group; refused: normal scheduling and a WARNING_LO event), `--cpus 0,1`
+//! pins group i to the i-th CPU of the list (cycling), `--mlockall` locks the process's
+//! memory; `--one-thread` runs every group on one thread instead (the comparison; also
+//! what `--telemetry-csv` uses). The summary's `realtime` has each group's figures.
 //! The last line printed is a JSON summary of the run.
 
 use testbed::SimFlight;
@@ -27,7 +33,7 @@ use testbed::run::{LinkOptions, Options, run};
 fn usage() -> ! {
     eprintln!(
         "usage: flight --sim SCENARIO.toml [--seconds S] [--telemetry-csv FILE] [--csv-rate-hz R] \
-         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human] [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]] [--gds HOST:PORT]\n       flight dictionary [--format native|fprime]\n       flight testbed-dictionary\n       flight topology --dot"
+         [--realtime] [--no-correction] [--no-compensation] [--vel-max-deg-s V] [--human] [--link URL [--key FILE] [--uplink CH] [--downlink CH] [--embedded-operator]] [--gds HOST:PORT] [--one-thread] [--rt-priority P] [--cpus LIST] [--mlockall]\n       flight dictionary [--format native|fprime]\n       flight testbed-dictionary\n       flight topology --dot"
     );
     std::process::exit(2)
 }
@@ -124,6 +130,24 @@ fn main() {
             }
             "--embedded-operator" => embedded = true,
             "--realtime" => opts.realtime = true,
+            "--one-thread" => opts.rt.one_thread = true,
+            "--mlockall" => opts.rt.threads.lock_memory = true,
+            "--rt-priority" => {
+                opts.rt.threads.fifo_priority = Some(value::<i32>(&args, i, "--rt-priority"));
+                i += 1;
+            }
+            "--cpus" => {
+                let list: String = value(&args, i, "--cpus");
+                let cpus: Result<Vec<usize>, _> = list.split(',').map(str::parse).collect();
+                match cpus {
+                    Ok(c) if !c.is_empty() => opts.rt.threads.cpus = c,
+                    _ => {
+                        eprintln!("flight: --cpus needs a comma-separated list of CPU numbers");
+                        usage()
+                    }
+                }
+                i += 1;
+            }
             "--no-correction" => opts.correction = false,
             "--no-compensation" => opts.compensation = false,
             "--human" => human = true,

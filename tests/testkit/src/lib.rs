@@ -69,6 +69,17 @@ pub fn count_allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
     (r, ALLOCATIONS.with(Cell::get) - before)
 }
 
+/// Turns counting on or off for this thread (for code that runs in pieces, such as a rate
+/// group's cycles on its own thread: on before each, off after).
+pub fn set_counting(on: bool) {
+    COUNTING.with(|c| c.set(on));
+}
+
+/// This thread's allocations counted so far.
+pub fn thread_allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
 /// Panics unless [`Counting`] is the global allocator (it sees a `Vec`'s allocation).
 #[allow(clippy::panic)] // a test helper: failing loudly is its job
 pub fn assert_counting_works() {

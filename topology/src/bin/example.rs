@@ -95,5 +95,5 @@ fn main() {
             println!("  tlm {name} = {}", s.value);
         }
     }
-    println!("  dropped anywhere: {}", topo.bus.total_dropped());
+    println!("  dropped anywhere: {}", topo.total_dropped());
 }

@@ -1,6 +1,6 @@
 //! The bus: what components emit besides their typed output ports (events, command
 //! responses, parameter updates, telemetry slots) and the counters of anything dropped.
-//! One per deployment (and one per test harness); the services drain it.
+//! One per rate group (and one per test harness); the services drain it.
 
 use crate::defs::{CmdStatus, EventArgs, Severity};
 use crate::queue::Queue;
@@ -93,7 +93,21 @@ pub struct DropCounters {
     pub routing_bound: u32,
 }
 
-/// The bus shared by the components of one deployment.
+impl DropCounters {
+    /// The field-wise (saturating) sum of two sets of counters.
+    pub fn plus(&self, o: &Self) -> Self {
+        Self {
+            outbox: self.outbox.saturating_add(o.outbox),
+            unconnected: self.unconnected.saturating_add(o.unconnected),
+            async_queue: self.async_queue.saturating_add(o.async_queue),
+            throttled: self.throttled.saturating_add(o.throttled),
+            routing_bound: self.routing_bound.saturating_add(o.routing_bound),
+        }
+    }
+}
+
+/// The bus shared by the components of one rate group (one per group: a group's thread
+/// touches only its own; what crosses goes through `kernel::cross`).
 #[derive(Debug, Default)]
 pub struct Bus {
     /// The current time, set by the scheduler before each slot.
@@ -106,6 +120,11 @@ pub struct Bus {
     pub params: Queue<ParamUpdate, PARAM_BUS_CAPACITY>,
     /// Everything dropped so far.
     pub drops: DropCounters,
+    /// The other rate groups' drops (sum), as they last published them (each group has
+    /// its own bus; the topology refreshes this at the start of each cycle).
+    pub remote: DropCounters,
+    /// The other rate groups' bus-queue overflows (events, responses, parameter updates).
+    pub remote_queues: u32,
     /// Counts every message, event, response and parameter update put anywhere for
     /// routing (wrapping): the topology routes again only while it changes.
     pub activity: u32,
@@ -122,7 +141,14 @@ impl Bus {
         Self::default()
     }
 
-    /// All drop counts, including the buses' own overflows, as one total.
+    /// This bus's drop counters plus the other rate groups' (what the health service
+    /// reports for the whole deployment).
+    pub fn all_drops(&self) -> DropCounters {
+        self.drops.plus(&self.remote)
+    }
+
+    /// All drop counts of this bus, including its queues' own overflows, as one total
+    /// (this rate group's; the deployment's `total_dropped` sums every group's).
     pub fn total_dropped(&self) -> u64 {
         let d = &self.drops;
         [

@@ -144,6 +144,9 @@ pub struct ConnectionDef {
     /// A feedback connection: from a later member of the schedule to an earlier one,
     /// delivered at the start of the next cycle.
     pub feedback: bool,
+    /// How a connection between two rate groups is queued: `"latest"`, `"fifo(N)"`
+    /// (empty within one group). Delivered at the start of the receiving group's cycle.
+    pub cross: &'static str,
 }
 
 /// One entry of a rate group: an instance and the entry point it runs.

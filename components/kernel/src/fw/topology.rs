@@ -36,6 +36,9 @@ pub struct DeploymentDef {
     pub connections: &'static [ConnectionDef],
     /// Its rate groups, fastest first.
     pub rate_groups: &'static [RateGroupDef],
+    /// The rate group each instance runs in, in instance order (an instance outside every
+    /// group runs in its callers' group, or the dispatcher's).
+    pub instance_groups: &'static [usize],
     /// The base period of the rate-group driver (us).
     pub base_period_us: u64,
 }

@@ -105,7 +105,18 @@ impl DriverStats {
 
 /// Runs `tick(k)` for `ticks` ticks at the configured period, `k` counting the slots
 /// since the start (so a slip shows as a gap in `k`). Returns what it achieved.
-pub fn run(cfg: DriverConfig, ticks: u64, mut tick: impl FnMut(u64)) -> DriverStats {
+pub fn run(cfg: DriverConfig, ticks: u64, tick: impl FnMut(u64)) -> DriverStats {
+    run_from(cfg, monotonic_ns(), ticks, tick)
+}
+
+/// [`run`] with the first deadline at `start` ([`monotonic_ns`] time): several drivers
+/// (one per rate group, on their threads) started at one instant keep their slots aligned.
+pub fn run_from(
+    cfg: DriverConfig,
+    start: u64,
+    ticks: u64,
+    mut tick: impl FnMut(u64),
+) -> DriverStats {
     let period = u64::try_from(cfg.period.as_nanos())
         .unwrap_or(u64::MAX)
         .max(1);
@@ -113,7 +124,6 @@ pub fn run(cfg: DriverConfig, ticks: u64, mut tick: impl FnMut(u64)) -> DriverSt
     let mut histogram = Box::new([0u32; BUCKETS]);
     let mut slips = 0u64;
     let mut max_late_ns = 0u64;
-    let start = monotonic_ns();
     let (mut first_woke, mut last_woke) = (None, start);
     let mut slot = 0u64;
     for i in 0..ticks {

@@ -182,7 +182,7 @@ impl Component for Health {
                 }
             }
         }
-        let d = ctx.bus().drops;
+        let d = ctx.bus().all_drops();
         let queues = d.async_queue;
         if d != self.last_drops {
             let grew = d.outbox > self.last_drops.outbox

@@ -75,8 +75,30 @@ pub trait ParamService: Component {
     fn rejected(&mut self, ctx: &mut Ctx<'_, Self>, id: u32);
 }
 
+/// What one rate group recorded of its cycles so far (cumulative), as the rate-group
+/// service reads it (the group may run on another thread: `kernel::cross::SharedStats`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GroupStats {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles that ran longer than the group's period.
+    pub slips: u32,
+    /// The longest cycle (ns).
+    pub max_ns: u64,
+    /// The last slipping cycle's length (ns).
+    pub last_slip_ns: u64,
+    /// Deadlines the wall-clock driver skipped (the group's thread woke a whole period late).
+    pub deadline_misses: u64,
+    /// The group's period (ns).
+    pub period_ns: u64,
+    /// The OS error with which real-time scheduling was refused to the group's thread
+    /// (0: granted or not asked).
+    pub realtime_refused: i32,
+}
+
 /// The rate-group service's hook.
 pub trait RateGroupService: Component {
-    /// Group `group` ran for `elapsed_ns` in a slot of `period_ns`.
-    fn record(&mut self, ctx: &mut Ctx<'_, Self>, group: usize, elapsed_ns: u64, period_ns: u64);
+    /// Rate group `group` reports what it recorded so far (called once a cycle of the
+    /// service's own group, for every group).
+    fn report(&mut self, ctx: &mut Ctx<'_, Self>, group: usize, stats: GroupStats);
 }

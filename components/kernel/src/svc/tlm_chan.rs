@@ -69,6 +69,11 @@ impl TlmChan {
     pub fn new() -> Self {
         Self::default()
     }
+
+    /// Channel values packed so far.
+    pub fn values_sent(&self) -> u32 {
+        self.values
+    }
 }
 
 impl Component for TlmChan {

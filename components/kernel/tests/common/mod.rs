@@ -285,16 +285,16 @@ kernel::topology! {
     pub struct TestDeployment {
         instances {
             toy: Toy = 0x1000 {
-                Pong[0] -> health.on_pong[0],
-                Value[0] -> sink.on_value[0],
+                Pong[0] -> health.on_pong[0] fifo(4),
+                Value[0] -> sink.on_value[0] fifo(16),
             },
             sink: Sink = 0x2000 {},
             seq: Sequencer = 0x3000 { Command[0] => cmd_disp.cmd_in[1] },
             cmd_disp: Dispatcher = 0x0100_0000 {
-                Status[0] -> framer.on_response[0],
+                Status[0] -> framer.on_response[0] fifo(16),
                 Status[1] -> seq.on_status[0],
             },
-            evlog: EventLog = 0x0101_0000 { Event[0] -> framer.on_event[0] },
+            evlog: EventLog = 0x0101_0000 { Event[0] -> framer.on_event[0] fifo(64) },
             tlm_chan: TlmChan = 0x0102_0000 { Packet[0] -> framer.on_tlm[0] },
             prm_db: ParamDb = 0x0103_0000 {},
             rg: RateGroups = 0x0104_0000 {},
@@ -311,8 +311,8 @@ kernel::topology! {
             rate_groups: rg,
         }
         rate_groups(base_period_us = 1000) {
-            1: [toy, cmd_disp, seq],
-            10: [evlog, health, deframer, prm_db, sink],
+            1: [toy, cmd_disp, seq, deframer],
+            10: [evlog, health, prm_db, sink],
             100: [tlm_chan, framer],
         }
     }
