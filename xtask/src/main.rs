@@ -7,8 +7,11 @@
 //! cargo xtask dictionary  # print the flight deployment's dictionary
 //! cargo xtask demo        # the README's run command: the closed-loop flight demo
 //! cargo xtask perf        # the performance figures of issue 10, as one JSON line
+//! cargo xtask latency     # the 1 kHz group's lateness under load, with and without
+//!                         # real-time priority (60 s runs), as one JSON line
 //! ```
 
+mod latency;
 mod perf;
 
 use std::process::{Command, ExitCode};
@@ -71,8 +74,11 @@ fn main() -> ExitCode {
             "--human",
         ])),
         "perf" => perf::run(&root()),
+        "latency" => latency::run(&root(), &std::env::args().skip(2).collect::<Vec<_>>()),
         _ => {
-            eprintln!("usage: cargo xtask (ci | test | readmes | dictionary | demo | perf)");
+            eprintln!(
+                "usage: cargo xtask (ci | test | readmes | dictionary | demo | perf | latency [--seconds S])"
+            );
             ExitCode::from(2)
         }
     }

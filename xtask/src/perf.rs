@@ -120,9 +120,9 @@ fn have_valgrind() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-fn measure(root: &Path) -> Result<Value, String> {
-    let target = target_dir(root);
-    eprintln!("perf: building the flight binary");
+/// Builds the release flight binary; its path.
+pub fn build_flight(root: &Path) -> Result<PathBuf, String> {
+    eprintln!("building the flight binary");
     ok(cargo(root).args([
         "build",
         "--quiet",
@@ -132,7 +132,26 @@ fn measure(root: &Path) -> Result<Value, String> {
         "--bin",
         "flight",
     ]))?;
-    let flight = target.join("release/flight");
+    Ok(target_dir(root).join("release/flight"))
+}
+
+/// Builds a release example of a crate; its path.
+pub fn build_example(root: &Path, krate: &str, example: &str) -> Result<PathBuf, String> {
+    ok(cargo(root).args([
+        "build",
+        "--quiet",
+        "--release",
+        "-p",
+        krate,
+        "--example",
+        example,
+    ]))?;
+    Ok(target_dir(root).join("release/examples").join(example))
+}
+
+fn measure(root: &Path) -> Result<Value, String> {
+    let target = target_dir(root);
+    let flight = build_flight(root)?;
 
     eprintln!("perf: criterion (cargo bench -p kernel --bench kernel)");
     // The bench binary runs under SCHED_FIFO where the process may use it (`chrt -f 50`,

@@ -895,8 +895,35 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
              the services if anything waits for them: what the schedule does after `{}` runs.",
             inst.name, inst.name
         );
-        let body = if cyclic || service_names.contains(&inst.name.to_string()) {
+        let body = if service_names.contains(&inst.name.to_string()) {
             quote! { self.propagate(); }
+        } else if cyclic {
+            // A loop of sync connections (e.g. state to the controller, its target back to
+            // the arm): route this instance and what it reaches until nothing moves
+            // (bounded), then the services if anything waits for them.
+            let order: Vec<usize> = std::iter::once(i)
+                .chain(reach.iter().copied().filter(|&d| d != i))
+                .collect();
+            let fns: Vec<Ident> = order
+                .iter()
+                .map(|&d| format_ident!("__route_{}", t.instances[d].name))
+                .collect();
+            quote! {
+                let mut passes = 0usize;
+                loop {
+                    let mut moved = false;
+                    #( moved |= self.#fns(); )*
+                    if !moved {
+                        break;
+                    }
+                    passes += 1;
+                    if passes == #kernel::topology::MAX_ROUTING_PASSES {
+                        self.bus.drops.routing_bound = self.bus.drops.routing_bound.saturating_add(1);
+                        break;
+                    }
+                }
+                self.settle();
+            }
         } else {
             reach.sort_by_key(|&d| topo_pos[d]);
             let fns: Vec<Ident> = std::iter::once(i)

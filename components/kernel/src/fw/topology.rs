@@ -3,11 +3,15 @@
 //! one place, and expands to a struct whose routing, command dispatch, parameter loading,
 //! dictionary and schedule are generated code. Nothing is created or discovered at run time.
 //!
-//! Routing semantics (the architecture invariants): a message sent on an output port is
-//! delivered right after the sending handler returns, in the order of the declaration; a
-//! handler is never re-entered; a routing loop is bounded by [`MAX_ROUTING_PASSES`]; a
-//! `feedback` connection (to an earlier member of the schedule) is delivered at the start
-//! of the next cycle.
+//! Routing semantics (the architecture invariants): within a rate group, a message sent on
+//! an output port is delivered right after the sending handler returns, in the order of
+//! the declaration; a handler is never re-entered; a routing loop is bounded by
+//! [`MAX_ROUTING_PASSES`]; a `feedback` connection (to an earlier member of the schedule)
+//! is delivered at the start of the group's next cycle. Between rate groups (each may run
+//! on its own thread) a connection is queued as declared, `latest` or `fifo(N)`, and
+//! delivered at the start of the receiving group's next cycle; commands, events, responses
+//! and parameter updates cross the same way, through the kernel's channels
+//! (`kernel::cross`). A group's thread touches only its own instances and bus.
 //!
 //! This module holds the build-time checks the macro calls (`const fn`s whose failure is a
 //! compile error naming the instance and the port) and the deployment's descriptors.
@@ -464,6 +468,9 @@ pub use kernel_macros::topology;
 ///                 Port[n] -> dst.handler[m],       // sync: the handler is called
 ///                 Port[n] => dst.queue[m],         // async: pushed on the queue
 ///                 Port[n] -> dst.handler[m] feedback, // to an earlier member: next cycle
+///                 Port[n] -> dst.handler[m] latest,   // to another rate group: the newest
+///                 Port[n] -> dst.handler[m] fifo(16), // value, or a FIFO of 16 (overflow
+///                 Port[n] => dst.queue[m] fifo(16),   // counted), at its next cycle
 ///             },
 ///             ...
 ///         }
@@ -476,9 +483,16 @@ pub use kernel_macros::topology;
 /// }
 /// ```
 ///
-/// It generates `Name` (one [`Slot`](crate::component::Slot) per instance, the bus), a
-/// `NameParts` struct with one field per instance for `Name::new`, and the descriptors
-/// `INSTANCES`, `CONNECTIONS`, `RATE_GROUPS` and `DEPLOYMENT` for the dictionary.
+/// It generates `Name` (one [`Slot`](crate::component::Slot) per instance, a bus per rate
+/// group, the record the groups share), a `NameParts` struct with one field per instance
+/// for `Name::new`, one view per rate group (`NameGroup0`, `NameGroup1`, ...: its
+/// instances, its bus, its routing; `Name::groups` splits the deployment into them), the
+/// hooks of `Name::run_threaded` (`NameHooks`), and the descriptors `INSTANCES`,
+/// `INSTANCE_GROUPS`, `CONNECTIONS`, `RATE_GROUPS` and `DEPLOYMENT` for the dictionary.
+/// `Name::tick` runs the groups due in lockstep on the calling thread (simulated time:
+/// deterministic); `Name::run_threaded` runs each on its own thread against the wall
+/// clock (`kernel::rt`). An instance outside every group's schedule (only called) runs in
+/// the group of its callers, or the dispatcher's.
 ///
 /// A deployment that follows the rules builds and runs:
 ///
@@ -688,6 +702,97 @@ pub use kernel_macros::topology;
 ///         }
 ///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
 ///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer], 10: [prm] }
+///     }
+/// }
+/// ```
+///
+/// A sync connection between two rate groups that does not say how it is queued (`seq`
+/// runs at 1 kHz, `disp` at 100 Hz: declare `latest` or `fifo(N)`):
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] fifo(4) },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq], 10: [disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// ... which builds once declared (and runs each group on its own thread):
+///
+/// ```
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct TwoGroups {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] fifo(8) },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] fifo(4) },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq], 10: [disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// assert_eq!(TwoGroups::CONNECTIONS[0].cross, "fifo(8)");
+/// assert_eq!(TwoGroups::INSTANCE_GROUPS, &[0, 1, 1, 1, 1, 1, 1]);
+/// ```
+///
+/// `latest` or `fifo(N)` on a connection within one rate group:
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] latest },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq, disp, evlog, tlm, prm, framer] }
+///     }
+/// }
+/// ```
+///
+/// `feedback` between rate groups (it is a within-group latch: declare `latest`):
+///
+/// ```compile_fail
+/// # use kernel::svc::{dispatcher::Dispatcher, event_log::EventLog, link::Framer,
+/// #     param_db::ParamDb, rate_group::RateGroups, sequencer::Sequencer, tlm_chan::TlmChan};
+/// kernel::topology! {
+///     pub struct Bad {
+///         instances {
+///             seq: Sequencer = 0x1000 { Command[0] -> disp.on_command[1] fifo(8) },
+///             disp: Dispatcher = 0x2000 { Status[1] -> seq.on_status[0] feedback },
+///             evlog: EventLog = 0x3000 {},
+///             tlm: TlmChan = 0x4000 {},
+///             prm: ParamDb = 0x5000 {},
+///             rg: RateGroups = 0x6000 {},
+///             framer: Framer = 0x7000 {},
+///         }
+///         services { dispatcher: disp, event_log: evlog, telemetry: tlm, params: prm, rate_groups: rg }
+///         rate_groups(base_period_us = 1000) { 1: [seq], 10: [disp, evlog, tlm, prm, framer] }
 ///     }
 /// }
 /// ```
