@@ -478,3 +478,33 @@ fn every_output_of_a_member_is_delivered_before_the_next_member_runs() {
     assert!(d.ground.comp.tlm_packets > 0, "telemetry went down");
     assert!(!d.ground.comp.responses.is_empty(), "responses went down");
 }
+
+/// A FIFO between rate groups refuses what its receiver's group has not taken, counts
+/// it, and the health service reports it: the 1 kHz toy sends a value each cycle to the
+/// 100 Hz sink through `fifo(16)`; 40 toy cycles without a sink cycle lose 24, and the
+/// toy's next ones until the sink drains it.
+#[test]
+fn a_full_fifo_between_groups_counts_what_it_refuses_and_health_reports_it() {
+    let mut d = started();
+    // Through tick 100: the sink's cycle at tick 100 took every value sent so far.
+    d.run(101);
+    assert_eq!(d.total_dropped(), 0);
+    let received = d.sink.comp.received;
+    assert_eq!(received, 101);
+    {
+        let (mut g0, _, _) = d.groups();
+        for k in 0..40 {
+            g0.run_cycle(Time::from_micros(TimeBase::Sim, 100_000 + k * 1000), 101 + k);
+        }
+    }
+    assert_eq!(d.sink.comp.received, received, "the sink's group did not run");
+    assert_eq!(d.total_dropped(), 24, "16 queued, 24 refused and counted");
+    // The lockstep run resumes at tick 101: until the sink's cycle at tick 110 the FIFO
+    // is still full, so the toy's next 10 are refused too; then the sink takes the 16 and
+    // every value after. The health service reports the 34.
+    d.run(200);
+    assert_eq!(d.total_dropped(), 34);
+    assert_eq!(d.sink.comp.received, received + 16 + 190);
+    assert_eq!(d.ground_tlm("health.QUEUE_DROPS"), Some(Value::U32(34)));
+    assert_eq!(d.ground_events_named("health.DROPS").len(), 1);
+}
