@@ -57,12 +57,7 @@ fn flight_run(root: &Path, flight: &Path, seconds: u64, extra: &[&str]) -> Resul
         .args(extra)
         .output()
         .map_err(|e| format!("cannot run {}: {e}", flight.display()))?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let s: Value = text
-        .lines()
-        .rev()
-        .find_map(|l| serde_json::from_str(l).ok())
-        .ok_or("the run printed no JSON summary")?;
+    let s = crate::perf::last_json(&out.stdout).ok_or("the run printed no JSON summary")?;
     let r = &s["realtime"];
     let fast = r["groups"].get(0).cloned().unwrap_or(Value::Null);
     Ok(json!({

@@ -120,6 +120,14 @@ fn have_valgrind() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// The last line of `stdout` that is JSON (a flight run's summary).
+pub fn last_json(stdout: &[u8]) -> Option<Value> {
+    String::from_utf8_lossy(stdout)
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+}
+
 /// Builds the release flight binary; its path.
 pub fn build_flight(root: &Path) -> Result<PathBuf, String> {
     eprintln!("building the flight binary");
@@ -216,12 +224,7 @@ fn measure(root: &Path) -> Result<Value, String> {
         "--seconds",
         "10",
     ]))?;
-    let text = String::from_utf8_lossy(&rt.stdout);
-    let summary: Value = text
-        .lines()
-        .rev()
-        .find_map(|l| serde_json::from_str(l).ok())
-        .ok_or("the real-time run printed no JSON summary")?;
+    let summary = last_json(&rt.stdout).ok_or("the real-time run printed no JSON summary")?;
     let r = &summary["realtime"];
     Ok(json!({
         "bench_sched_fifo": fifo,

@@ -494,10 +494,16 @@ fn a_full_fifo_between_groups_counts_what_it_refuses_and_health_reports_it() {
     {
         let (mut g0, _, _) = d.groups();
         for k in 0..40 {
-            g0.run_cycle(Time::from_micros(TimeBase::Sim, 100_000 + k * 1000), 101 + k);
+            g0.run_cycle(
+                Time::from_micros(TimeBase::Sim, 100_000 + k * 1000),
+                101 + k,
+            );
         }
     }
-    assert_eq!(d.sink.comp.received, received, "the sink's group did not run");
+    assert_eq!(
+        d.sink.comp.received, received,
+        "the sink's group did not run"
+    );
     assert_eq!(d.total_dropped(), 24, "16 queued, 24 refused and counted");
     // The lockstep run resumes at tick 101: until the sink's cycle at tick 110 the FIFO
     // is still full, so the toy's next 10 are refused too; then the sink takes the 16 and

@@ -1115,44 +1115,53 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 }
             }
         };
-        // What the services of this group receive from the other groups.
+        // What the services of this group receive from the other groups: each item handed
+        // to its service and its consequences routed before the next.
         let mut svc_in = Vec::new();
+        let receive = |field: &str, h: usize, depth: Tokens, deliver: Tokens| -> Tokens {
+            let f = gfield(field, h);
+            quote! {
+                for _ in 0..#depth {
+                    let ::core::option::Option::Some(item) = self.x.#f.pop() else { break };
+                    got = true;
+                    #deliver
+                    self.propagate();
+                }
+            }
+        };
         for h in (0..ng).filter(|&h| h != g) {
             if g == disp_g {
-                let f = gfield("rsp", h);
-                svc_in.push(quote! {
-                    for _ in 0..#kernel::cross::RESPONSE_DEPTH {
-                        let ::core::option::Option::Some(r) = self.x.#f.pop() else { break };
-                        got = true;
+                svc_in.push(receive(
+                    "rsp",
+                    h,
+                    quote!(#kernel::cross::RESPONSE_DEPTH),
+                    quote! {
                         let (c, mut ctx) = self.#disp.split(&mut *self.bus);
-                        <_ as #kernel::svc::DispatchService>::on_response(c, &mut ctx, &r);
-                        self.propagate();
-                    }
-                });
+                        <_ as #kernel::svc::DispatchService>::on_response(c, &mut ctx, &item);
+                    },
+                ));
             }
             if g == evlog_g {
-                let f = gfield("ev", h);
-                svc_in.push(quote! {
-                    for _ in 0..#kernel::cross::EVENT_DEPTH {
-                        let ::core::option::Option::Some(e) = self.x.#f.pop() else { break };
-                        got = true;
+                svc_in.push(receive(
+                    "ev",
+                    h,
+                    quote!(#kernel::cross::EVENT_DEPTH),
+                    quote! {
                         let (c, mut ctx) = self.#evlog.split(&mut *self.bus);
-                        <_ as #kernel::svc::EventService>::on_event(c, &mut ctx, &e);
-                        self.propagate();
-                    }
-                });
+                        <_ as #kernel::svc::EventService>::on_event(c, &mut ctx, &item);
+                    },
+                ));
             }
             if g == prm_g {
-                let f = gfield("prm", h);
-                svc_in.push(quote! {
-                    for _ in 0..#kernel::cross::PARAM_DEPTH {
-                        let ::core::option::Option::Some(p) = self.x.#f.pop() else { break };
-                        got = true;
+                svc_in.push(receive(
+                    "prm",
+                    h,
+                    quote!(#kernel::cross::PARAM_DEPTH),
+                    quote! {
                         let (c, mut ctx) = self.#prmdb.split(&mut *self.bus);
-                        <_ as #kernel::svc::ParamService>::stage(c, &mut ctx, p);
-                        self.propagate();
-                    }
-                });
+                        <_ as #kernel::svc::ParamService>::stage(c, &mut ctx, item);
+                    },
+                ));
             }
         }
         let others: Vec<usize> = (0..ng).filter(|&h| h != g).collect();
