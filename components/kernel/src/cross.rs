@@ -204,6 +204,7 @@ impl Snapshot {
 #[derive(Debug, Default)]
 pub struct SharedDrops {
     c: [AtomicU32; 8],
+    version: AtomicU32,
 }
 
 impl SharedDrops {
@@ -212,8 +213,8 @@ impl SharedDrops {
         Self::default()
     }
 
-    /// Publishes the group's counters (`bus`: its own drops; `queues`: its bus queues'
-    /// overflows, events, responses, parameter updates).
+    /// Publishes the group's counters (`d`: its own drops; `queues`: its bus queues'
+    /// overflows, events, responses, parameter updates); a change moves the version.
     pub fn publish(&self, d: &DropCounters, queues: [u32; 3]) {
         let v = [
             d.outbox,
@@ -225,9 +226,23 @@ impl SharedDrops {
             queues[1],
             queues[2],
         ];
+        if self
+            .c
+            .iter()
+            .zip(v)
+            .all(|(a, x)| a.load(Ordering::Relaxed) == x)
+        {
+            return;
+        }
         for (a, x) in self.c.iter().zip(v) {
             a.store(x, Ordering::Relaxed);
         }
+        self.version.fetch_add(1, Ordering::Release);
+    }
+
+    /// How many times the counters changed (a reader sums them again only when it moved).
+    pub fn version(&self) -> u32 {
+        self.version.load(Ordering::Acquire)
     }
 
     /// The counters last published, and the bus queues' overflows.

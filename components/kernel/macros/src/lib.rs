@@ -1377,17 +1377,23 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     #(#svc_in)*
                     #cmd_in
                     #(#drain)*
-                    let mut remote = #kernel::bus::DropCounters::default();
-                    let mut remote_q = 0u32;
-                    #(
-                        if let ::core::option::Option::Some(d) = self.x.drops.get(#others) {
-                            let (d, q) = d.load();
-                            remote = remote.plus(&d);
-                            remote_q = remote_q.saturating_add(q);
-                        }
-                    )*
-                    self.bus.remote = remote;
-                    self.bus.remote_queues = remote_q;
+                    // The other groups' drop counters, summed again only when one of them
+                    // published a change (their versions only grow).
+                    let version = 0u32 #(.wrapping_add(self.x.drops.get(#others).map_or(0, |d| d.version())))*;
+                    if version != self.bus.remote_version {
+                        self.bus.remote_version = version;
+                        let mut remote = #kernel::bus::DropCounters::default();
+                        let mut remote_q = 0u32;
+                        #(
+                            if let ::core::option::Option::Some(d) = self.x.drops.get(#others) {
+                                let (d, q) = d.load();
+                                remote = remote.plus(&d);
+                                remote_q = remote_q.saturating_add(q);
+                            }
+                        )*
+                        self.bus.remote = remote;
+                        self.bus.remote_queues = remote_q;
+                    }
                     if got {
                         self.propagate();
                     }

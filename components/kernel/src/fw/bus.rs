@@ -125,6 +125,8 @@ pub struct Bus {
     pub remote: DropCounters,
     /// The other rate groups' bus-queue overflows (events, responses, parameter updates).
     pub remote_queues: u32,
+    /// The sum of the other groups' drop-counter versions when `remote` was last summed.
+    pub remote_version: u32,
     /// Counts every message, event, response and parameter update put anywhere for
     /// routing (wrapping): the topology routes again only while it changes.
     pub activity: u32,
