@@ -474,6 +474,17 @@ proptest! {
     }
 
     #[test]
+    fn decoding_in_place_over_another_packet_gives_the_packet_alone(p in packet(), before in packet()) {
+        // `decode_from` reuses the packet it fills (a telemetry body's entries are
+        // overwritten in place): whatever it held before leaves no trace.
+        let bytes = encode(&p);
+        let mut q = before;
+        q.decode_from(&bytes).unwrap();
+        prop_assert_eq!(encode(&q), bytes);
+        prop_assert_eq!(postcard_bytes(&q), postcard_bytes(&p));
+    }
+
+    #[test]
     fn the_codec_reads_what_postcard_reads_and_refuses_what_it_refuses(
         p in packet(),
         edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..4),

@@ -315,40 +315,55 @@ impl<'a> Reader<'a> {
         })
     }
 
+    /// A scalar as its type and bits ([`Value::to_bits`]): what a telemetry value stores,
+    /// without making the [`Value`] in between.
+    // An i8 is read as its byte, as postcard does; signed values are sign-extended to 64
+    // bits, as `Value::to_bits` does.
+    #[allow(
+        clippy::cast_possible_truncation,
+        clippy::cast_possible_wrap,
+        clippy::cast_sign_loss
+    )]
     #[inline(always)]
-    fn f64(&mut self) -> R<f64> {
-        let b = self.take(8)?;
-        Ok(f64::from_le_bytes(b.try_into().map_err(|_| CodecError)?))
-    }
-
-    // An i8 is read as its byte, as postcard does.
-    #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
-    #[inline(always)]
-    fn value(&mut self) -> R<Value> {
+    fn raw(&mut self) -> R<(ValueType, u64)> {
         Ok(match self.variant(11)? {
             0 => match self.byte()? {
-                0 => Value::Bool(false),
-                1 => Value::Bool(true),
+                b @ (0 | 1) => (ValueType::Bool, u64::from(b)),
                 _ => return Err(CodecError),
             },
-            1 => Value::U8(self.byte()?),
-            2 => Value::U16(self.u16()?),
-            3 => Value::U32(self.u32()?),
-            4 => Value::U64(self.u64()?),
-            5 => Value::I8(self.byte()? as i8),
-            6 => Value::I16(
-                i16::try_from(Self::unzig(u64::from(self.u16()?))).map_err(|_| CodecError)?,
-            ),
-            7 => Value::I32(
-                i32::try_from(Self::unzig(u64::from(self.u32()?))).map_err(|_| CodecError)?,
-            ),
-            8 => Value::I64(Self::unzig(self.u64()?)),
+            1 => (ValueType::U8, u64::from(self.byte()?)),
+            2 => (ValueType::U16, u64::from(self.u16()?)),
+            3 => (ValueType::U32, u64::from(self.u32()?)),
+            4 => (ValueType::U64, self.u64()?),
+            5 => (ValueType::I8, i64::from(self.byte()? as i8) as u64),
+            6 => {
+                let v =
+                    i16::try_from(Self::unzig(u64::from(self.u16()?))).map_err(|_| CodecError)?;
+                (ValueType::I16, i64::from(v) as u64)
+            }
+            7 => {
+                let v =
+                    i32::try_from(Self::unzig(u64::from(self.u32()?))).map_err(|_| CodecError)?;
+                (ValueType::I32, i64::from(v) as u64)
+            }
+            8 => (ValueType::I64, Self::unzig(self.u64()?) as u64),
             9 => {
                 let b = self.take(4)?;
-                Value::F32(f32::from_le_bytes(b.try_into().map_err(|_| CodecError)?))
+                let b: [u8; 4] = b.try_into().map_err(|_| CodecError)?;
+                (ValueType::F32, u64::from(u32::from_le_bytes(b)))
             }
-            _ => Value::F64(self.f64()?),
+            _ => {
+                let b = self.take(8)?;
+                let b: [u8; 8] = b.try_into().map_err(|_| CodecError)?;
+                (ValueType::F64, u64::from_le_bytes(b))
+            }
         })
+    }
+
+    #[inline(always)]
+    fn value(&mut self) -> R<Value> {
+        let (ty, bits) = self.raw()?;
+        Ok(Value::from_bits(ty, bits))
     }
 
     /// A byte sequence of at most `N` bytes.
@@ -380,6 +395,13 @@ const STATUSES: [CmdStatus; 6] = [
     CmdStatus::ExecutionError,
     CmdStatus::Busy,
 ];
+
+/// What a telemetry entry decoded into a packet starts from.
+const EMPTY_ENTRY: TlmEntry = TlmEntry {
+    id: 0,
+    time: Time::zero(TimeBase::None),
+    value: TlmValue::new(),
+};
 
 const KINDS: [PacketKind; 5] = [
     PacketKind::Command,
@@ -465,34 +487,38 @@ pub fn decode_into(bytes: &[u8], p: &mut Packet) -> Result<(), CodecError> {
         }
         3 => {
             let n = r.len()?;
+            // Bounded by the capacity: one more than it is an error, as postcard's.
+            let n = usize::try_from(n.min(crate::packet::MAX_TLM_ENTRIES as u64 + 1))
+                .map_err(|_| CodecError)?;
             // Reuse a telemetry body in place; else make an empty one.
-            match &mut p.body {
-                Body::Telemetry(t) => t.entries.clear(),
-                other => *other = Body::Telemetry(TlmPacket::default()),
+            if !matches!(p.body, Body::Telemetry(_)) {
+                p.body = Body::Telemetry(TlmPacket::default());
             }
             let Body::Telemetry(t) = &mut p.body else {
                 return Err(CodecError);
             };
-            for _ in 0..n.min(crate::packet::MAX_TLM_ENTRIES as u64 + 1) {
+            for i in 0..n {
                 let id = r.u32()?;
                 let time = r.time()?;
                 let m = r.len()?;
-                // The entry is made in its place in the packet and filled there.
-                t.entries
-                    .push(TlmEntry {
-                        id,
-                        time,
-                        value: TlmValue::new(),
-                    })
-                    .map_err(|_| CodecError)?;
-                let value = &mut t.entries.last_mut().ok_or(CodecError)?.value;
+                // The entries already there are overwritten in place; one more is appended
+                // from a constant (a value built on the stack and moved in would be copied
+                // twice, its 150 bytes each time).
+                if i >= t.entries.len() {
+                    t.entries.push(EMPTY_ENTRY).map_err(|_| CodecError)?;
+                }
+                let e = t.entries.get_mut(i).ok_or(CodecError)?;
+                e.id = id;
+                e.time = time;
+                e.value.clear();
                 for _ in 0..m.min(crate::tlm::MAX_TLM_SCALARS as u64 + 1) {
-                    let v = r.value()?;
-                    if !value.push_raw(v.ty(), v.to_bits()) {
+                    let (ty, bits) = r.raw()?;
+                    if !e.value.push_raw(ty, bits) {
                         return Err(CodecError);
                     }
                 }
             }
+            t.entries.truncate(n);
         }
         _ => {
             let port = r.byte()?;
