@@ -5,12 +5,22 @@
 //!   `port/direct function call (baseline)`, one `cargo bench -p kernel --bench kernel` run
 //!   (under `chrt -f 50` where permitted: `bench_sched_fifo`);
 //! - `packet_encode_decode_ns`: the medians of `packet/encode + decode: <kind>...`, by kind;
-//! - `flight_tick_instructions`, `sim_step_instructions`: with valgrind installed,
-//!   `valgrind --tool=callgrind target/release/flight --sim sim/scenarios/sweep_10.toml
-//!   --seconds S` for S = 2 and S = 12: the difference over the 10,000 ticks between, less
-//!   the simulator's step (the inclusive cost of the calls to the simulated hardware's
-//!   `cycle`);
-//!   `null` without valgrind;
+//! - `flight_tick_instructions`, `sim_step_instructions`, `testbed_tick_instructions`: with
+//!   valgrind installed, `valgrind --tool=callgrind target/release/flight --sim
+//!   sim/scenarios/sweep_10.toml --seconds S` for S = 2 and S = 12, and each figure the
+//!   difference between the two runs over the 10,000 ticks between (start-up and the first
+//!   2 s cancel out), from `callgrind_annotate --inclusive=yes --tree=caller`:
+//!   - `flight_tick_instructions`, the flight deployment's own tick: the inclusive cost of
+//!     the deployment's `tick` (every rate group, the routing, the services, the downlink's
+//!     framing and HMAC), plus what the flight code does with the ground's frames outside
+//!     it (the inclusive cost of `SecureUplink::on_frame` and of the routing after it,
+//!     called from the test bed), less the simulator's step (the inclusive cost of the
+//!     simulated hardware's `cycle`, called from the arm I/O component inside the tick);
+//!   - `sim_step_instructions`, that simulator step;
+//!   - `testbed_tick_instructions`, the rest of the program per tick: the test bed's
+//!     in-process ground (packets encoded and frames sealed as the ground does), its model
+//!     of the operator, its recording of figures;
+//!   - all three `null` without valgrind;
 //! - `realtime_achieved_hz`, `realtime_late_p99_us`, `realtime_slips`: a 10 s wall-clock
 //!   run at 1 kHz (`flight --sim sim/scenarios/sinusoid_10.toml --realtime --seconds 10`).
 
@@ -65,14 +75,123 @@ fn median_ns(target: &Path, group: &str, prefix: &str) -> Result<f64, String> {
     ))
 }
 
-/// Total instructions and the inclusive instructions of the simulator's hardware cycle, from
-/// one callgrind run of `seconds`.
-fn callgrind(
-    root: &Path,
-    flight: &Path,
-    target: &Path,
-    seconds: u32,
-) -> Result<(u64, u64), String> {
+/// Per-function inclusive instruction counts of one callgrind run, from
+/// `callgrind_annotate --inclusive=yes --tree=caller`: each function's total (its `*` line)
+/// and, by caller, what each call site cost (the `<` lines above it).
+struct Profile {
+    total: u64,
+    functions: Vec<Entry>,
+}
+
+/// One function entry of the caller tree: its name and, by caller, the inclusive cost of
+/// that caller's calls.
+struct Entry {
+    name: String,
+    callers: Vec<(String, u64)>,
+}
+
+impl Profile {
+    fn parse(text: &str) -> Result<Self, String> {
+        // A line is `N (p%)  MARK name`, MARK `*` for the function, `<` for a caller.
+        fn split(line: &str) -> Option<(u64, char, &str)> {
+            let line = line.trim_start();
+            let (n, rest) = line.split_once(' ')?;
+            let n = n.replace(',', "").parse().ok()?;
+            let rest = rest.trim_start();
+            let rest = rest.strip_prefix('(')?.split_once(')')?.1.trim_start();
+            let mark = rest.chars().next()?;
+            Some((n, mark, rest.get(1..)?.trim()))
+        }
+        let total = text
+            .lines()
+            .find(|l| l.contains("PROGRAM TOTALS"))
+            .and_then(|l| l.split_whitespace().next())
+            .and_then(|n| n.replace(',', "").parse().ok())
+            .ok_or("callgrind: no total")?;
+        let mut functions = Vec::new();
+        let mut callers = Vec::new();
+        for line in text.lines() {
+            match split(line) {
+                Some((n, '<', name)) => callers.push((name.to_string(), n)),
+                Some((_, '*', name)) => functions.push(Entry {
+                    name: name.to_string(),
+                    callers: std::mem::take(&mut callers),
+                }),
+                _ => callers.clear(),
+            }
+        }
+        Ok(Self { total, functions })
+    }
+
+    /// The inclusive cost of the function named `name` (its whole path), counting only the
+    /// calls from callers `from` accepts. (A function whose code is partly inlined from
+    /// other files has one entry per file; its callers are listed above one of them.)
+    fn cost(&self, name: &str, from: impl Fn(&str) -> bool) -> u64 {
+        self.functions
+            .iter()
+            .filter(|e| function_name(&e.name) == name)
+            .flat_map(|e| &e.callers)
+            .filter(|(caller, _)| from(caller))
+            .map(|(_, n)| n)
+            .sum()
+    }
+}
+
+/// The function's path in an entry `file:path [object]` (`file:path` for a part inlined from
+/// another file): the text after the first single `:` and before ` [`.
+fn function_name(entry: &str) -> &str {
+    let b = entry.as_bytes();
+    let colon = (0..b.len()).find(|&i| {
+        b.get(i) == Some(&b':')
+            && b.get(i + 1) != Some(&b':')
+            && (i == 0 || b.get(i - 1) != Some(&b':'))
+    });
+    let path = colon.and_then(|i| entry.get(i + 1..)).unwrap_or(entry);
+    path.split_once(" [").map_or(path, |(p, _)| p).trim()
+}
+
+/// The flight deployment's `tick` (whatever the topology names its variants: `tick`,
+/// `tick_traced`), the functions the test bed calls into the deployment's code from outside
+/// it, and the simulator's step: their inclusive costs, and the program's total.
+struct Counts {
+    total: u64,
+    tick: u64,
+    outside_tick: u64,
+    sim: u64,
+}
+
+fn counts(p: &Profile) -> Counts {
+    let in_deployment = |caller: &str| caller.contains("topology::flight::Flight<H>::");
+    // The deployment's tick, called from the test bed: the largest of its variants (one
+    // may call the other).
+    let tick = ["tick", "tick_traced"]
+        .iter()
+        .map(|f| {
+            p.cost(&format!("topology::flight::Flight<H>::{f}"), |c| {
+                !in_deployment(c)
+            })
+        })
+        .max()
+        .unwrap_or(0);
+    // The ground's frames handed to the flight's secure uplink, and the routing after them,
+    // by the test bed (its in-process link), outside the tick.
+    let outside = |c: &str| !in_deployment(c) && !c.contains("SecureUplink::on_frame");
+    let outside_tick = p.cost("link::uplink::SecureUplink::on_frame", outside)
+        + p.cost("topology::flight::Flight<H>::propagate", outside);
+    let sim = p.cost(
+        "sim::hardware::<impl wam::hw::ArmHardware for sim::sim::Sim>::cycle",
+        |_| true,
+    );
+    Counts {
+        total: p.total,
+        tick,
+        outside_tick,
+        sim,
+    }
+}
+
+/// The instruction counts of one callgrind run of `seconds`.
+fn callgrind(root: &Path, flight: &Path, target: &Path, seconds: u32) -> Result<Counts, String> {
     let out_file = target.join(format!("perf-callgrind.{seconds}.out"));
     ok(Command::new("valgrind")
         .current_dir(root)
@@ -82,27 +201,14 @@ fn callgrind(
         .args(["--sim", "sim/scenarios/sweep_10.toml", "--seconds"])
         .arg(seconds.to_string()))?;
     let ann = ok(Command::new("callgrind_annotate")
-        .args(["--inclusive=yes", "--threshold=100"])
+        .args(["--inclusive=yes", "--tree=caller", "--threshold=100"])
         .arg(&out_file))?;
-    let text = String::from_utf8_lossy(&ann.stdout);
-    let number = |line: &str| -> Option<u64> {
-        let n = line.split_whitespace().next()?;
-        n.replace(',', "").parse().ok()
-    };
-    let total = text
-        .lines()
-        .find(|l| l.contains("PROGRAM TOTALS"))
-        .and_then(number)
-        .ok_or("callgrind: no total")?;
-    // The call site's inclusive cost (`=> file:function (N x)`): the function's own lines
-    // are split by the source file of what was inlined into it.
-    let sim = text
-        .lines()
-        .filter(|l| l.contains("=>") && l.contains("for sim::sim::Sim>::cycle ("))
-        .filter_map(number)
-        .max()
-        .ok_or("callgrind: no simulator cycle")?;
-    Ok((total, sim))
+    let p = Profile::parse(&String::from_utf8_lossy(&ann.stdout))?;
+    let c = counts(&p);
+    if c.tick == 0 || c.sim == 0 {
+        return Err("callgrind: no deployment tick or no simulator cycle in the profile".into());
+    }
+    Ok(c)
 }
 
 /// The host's target triple (`rustc -vV`).
@@ -177,16 +283,22 @@ fn measure(root: &Path) -> Result<Value, String> {
         packets.insert(kind.into(), json!(median_ns(&target, "packet", prefix)?));
     }
 
-    let (tick, sim) = if have_valgrind() {
+    let (tick, sim, testbed) = if have_valgrind() {
         eprintln!("perf: callgrind, 2 s and 12 s of sweep_10");
-        let (t2, s2) = callgrind(root, &flight, &target, 2)?;
-        let (t12, s12) = callgrind(root, &flight, &target, 12)?;
-        let per_tick = |a: u64, b: u64| b.saturating_sub(a) as f64 / 10_000.0;
-        let sim = per_tick(s2, s12);
-        (json!((per_tick(t2, t12) - sim).round()), json!(sim.round()))
+        let a = callgrind(root, &flight, &target, 2)?;
+        let b = callgrind(root, &flight, &target, 12)?;
+        let per_tick = |f: fn(&Counts) -> u64| f(&b).saturating_sub(f(&a)) as f64 / 10_000.0;
+        let sim = per_tick(|c| c.sim);
+        let flight = per_tick(|c| c.tick) + per_tick(|c| c.outside_tick) - sim;
+        let testbed = per_tick(|c| c.total) - sim - flight;
+        (
+            json!(flight.round()),
+            json!(sim.round()),
+            json!(testbed.round()),
+        )
     } else {
         eprintln!("perf: no valgrind: no instruction counts");
-        (Value::Null, Value::Null)
+        (Value::Null, Value::Null, Value::Null)
     };
 
     eprintln!("perf: 10 s at 1 kHz against the wall clock");
@@ -212,6 +324,7 @@ fn measure(root: &Path) -> Result<Value, String> {
         "packet_encode_decode_ns": packets,
         "flight_tick_instructions": tick,
         "sim_step_instructions": sim,
+        "testbed_tick_instructions": testbed,
         "realtime_achieved_hz": r["achieved_hz"],
         "realtime_late_p99_us": r["late_p99_us"],
         "realtime_slips": r["slips"],
@@ -229,5 +342,43 @@ pub fn run(root: &Path) -> ExitCode {
             eprintln!("xtask perf: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tick_the_uplink_outside_it_and_the_simulator_are_read_from_the_caller_tree() {
+        let text = "\
+--------------------------------------------------------------------------------
+1,000,000 (100.0%)  PROGRAM TOTALS
+
+  900,000 (90.0%)  < /r/run.rs:testbed::run::FlightRun::step (10x) [/b/flight]
+  900,000 (90.0%)  *  /r/flight.rs:topology::flight::Flight<H>::tick_traced [/b/flight]
+
+    5,000 ( 0.5%)  *  /r/ptr/mod.rs:topology::flight::Flight<H>::tick_traced
+
+   60,000 ( 6.0%)  < /r/run.rs:testbed::run::uplink_packet (3x) [/b/flight]
+   60,000 ( 6.0%)  *  /r/uplink.rs:link::uplink::SecureUplink::on_frame [/b/flight]
+
+  100,000 (10.0%)  < /r/flight.rs:topology::flight::Flight<H>::tick_traced (70x) [/b/flight]
+    4,000 ( 0.4%)  < /r/run.rs:testbed::run::uplink_packet (3x) [/b/flight]
+  104,000 (10.4%)  *  /r/flight.rs:topology::flight::Flight<H>::propagate [/b/flight]
+
+  300,000 (30.0%)  < hardware.rs:<arm_io::ArmIo<H> as kernel::Component>::schedule (10x)
+  300,000 (30.0%)  *  /r/sim/hardware.rs:sim::hardware::<impl wam::hw::ArmHardware for sim::sim::Sim>::cycle
+
+  300,000 (30.0%)  *  sim/hardware.rs:sim::hardware::<impl wam::hw::ArmHardware for sim::sim::Sim>::cycle [/b/flight]
+";
+        let c = counts(&Profile::parse(text).unwrap());
+        assert_eq!(c.total, 1_000_000);
+        assert_eq!(c.tick, 900_000);
+        assert_eq!(
+            c.outside_tick, 64_000,
+            "the uplink and the routing after it"
+        );
+        assert_eq!(c.sim, 300_000);
     }
 }

@@ -159,13 +159,13 @@ fn feedback_in_gives_the_state_once_on_its_one_port_with_the_nominal_fk() {
     );
     let fr = m.fk_frames(&Q0);
     let tip = m.fk(&Q0);
-    let jac = m.jacobian(&Q0);
     for (_, s) in &st {
         assert_eq!(s.q, Q0);
         assert!((s.tip_p - tip.p).norm() < 1e-12);
         assert!((s.tip_r - tip.r).norm() < 1e-12);
         assert!((s.sensor_r - fr.sensor.r).norm() < 1e-12);
-        assert!((s.jacobian - jac).norm() < 1e-12);
+        // At rest: no tip velocity.
+        assert_eq!(s.tip_v, nalgebra::Vector3::zeros());
         assert!(s.valid);
         assert!(!s.enabled, "the driver starts disabled");
         assert_eq!(s.q_cmd, Q0);

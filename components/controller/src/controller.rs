@@ -22,7 +22,7 @@ kernel::ports! {
     impl HybridController {
         sched [schedule],
         inputs {
-            /// The arm state (measured joints, poses, Jacobian).
+            /// The arm state (measured joints, poses, tip velocity).
             sync on_arm_state: ArmState [1],
             /// The contact wrench in the cutter frame.
             sync on_wrench: Wrench [1],
@@ -523,12 +523,7 @@ impl HybridController {
                 dig = Some(DigInSource::Friction);
             }
             let vx_cmd = self.commanded_vx();
-            let j = &self.arm.jacobian;
-            let mut v = Vector3::zeros();
-            for (col, qd) in j.column_iter().zip(&self.arm.qd) {
-                v += col.fixed_rows::<3>(0) * *qd;
-            }
-            let vx_meas = self.arm.tip_r.column(0).dot(&v);
+            let vx_meas = self.arm.tip_r.column(0).dot(&self.arm.tip_v);
             let stalled = vx_cmd.abs() >= p.stall_min_speed
                 && vx_meas * vx_cmd.signum() < p.stall_ratio * vx_cmd.abs()
                 && fn_ > fd + p.stall_force_rise;

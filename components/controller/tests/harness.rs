@@ -505,11 +505,12 @@ fn a_stalled_tip_with_rising_normal_force_is_a_dig_in() {
     // A tip that moves as commanded is no stall, whatever the force.
     let mut r = Rig::new();
     r.cutting(0.01);
-    let j = r.arm.jacobian;
+    let j = WamModel::nominal().jacobian(&r.arm.q);
     let jv = j.fixed_rows::<3>(0).into_owned();
     let pinv = jv.pseudo_inverse(1e-12).unwrap();
     let qd = pinv * (r.arm.tip_r.column(0) * 0.01);
     r.arm.qd.copy_from_slice(qd.as_slice());
+    r.arm.tip_v = jv * qd;
     r.wrench = wrench(0.0, 9.0);
     r.run(1000);
     assert_eq!(r.mode(), Mode::Cutting);

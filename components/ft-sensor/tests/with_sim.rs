@@ -14,7 +14,7 @@ use kernel::harness::Harness;
 use nalgebra::{Vector3, Vector6};
 use sim::ik::rate_solve;
 use sim::{JointCommand, Scenario, Sim};
-use wam::{ArmState, FtCounts, JointFeedback, JointTarget, N_JOINTS, Wrench};
+use wam::{ArmState, FtCounts, JointFeedback, JointTarget, N_JOINTS, WamModel, Wrench};
 
 struct Loop {
     sim: Sim,
@@ -123,7 +123,13 @@ impl Loop {
 fn press(s: &ArmState, speed: f64) -> JointTarget {
     let v = s.tip_r * Vector3::new(0.0, 0.0, -speed);
     let twist = Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0);
-    let qd = rate_solve(&s.jacobian, &twist, &[0.0; N_JOINTS], 0.01).unwrap();
+    let qd = rate_solve(
+        &WamModel::nominal().jacobian(&s.q),
+        &twist,
+        &[0.0; N_JOINTS],
+        0.01,
+    )
+    .unwrap();
     let mut q = s.q_cmd;
     for (qi, v) in q.iter_mut().zip(qd.iter()) {
         *qi += v * 1e-3;

@@ -137,6 +137,8 @@ pub struct WamModel {
     toolplate: DhParam,
     /// `(sin alpha, cos alpha)` of the 7 rows and the toolplate.
     twist: [(f64, f64); N_JOINTS + 1],
+    /// `(sin, cos)` of the toolplate's fixed joint angle (its theta offset).
+    toolplate_theta: (f64, f64),
     /// Joint limits (rad).
     pub limits: [JointLimit; N_JOINTS],
     /// Sensor and cutter.
@@ -181,6 +183,7 @@ impl WamModel {
             dh,
             toolplate,
             twist,
+            toolplate_theta: toolplate.theta_offset.sin_cos(),
             limits,
             tool,
         }
@@ -254,11 +257,12 @@ impl WamModel {
     }
 
     /// `(sin, cos)` of every joint angle plus its offset, as [`WamModel::fk_frames_trig`]
-    /// takes them.
+    /// takes them ([`crate::trig::sin_cos`]: within 2 ulp of the C library's, a third of
+    /// its cost).
     pub fn joint_trig(&self, q: &JointVector) -> [(f64, f64); N_JOINTS] {
         let mut t = [(0.0, 1.0); N_JOINTS];
         for ((t, q), row) in t.iter_mut().zip(q).zip(&self.dh) {
-            *t = (q + row.theta_offset).sin_cos();
+            *t = crate::trig::sin_cos(q + row.theta_offset);
         }
         t
     }
@@ -282,7 +286,7 @@ impl WamModel {
             *o = p;
             Self::chain(&mut r, &mut p, row, tw, st, ct);
         }
-        let (st, ct) = self.toolplate.theta_offset.sin_cos();
+        let (st, ct) = self.toolplate_theta;
         Self::chain(
             &mut r,
             &mut p,
@@ -343,6 +347,17 @@ impl WamModel {
             col.copy_from(&Vector6::new(lin.x, lin.y, lin.z, z.x, z.y, z.z));
         }
         j
+    }
+
+    /// The cutter tip's linear velocity (base frame) at joint rates `qd` from already
+    /// computed frames: the linear rows of [`WamModel::jacobian_from`] times `qd`, summed
+    /// column by column in joint order.
+    pub fn tip_velocity_from(frames: &FkFrames, qd: &JointVector) -> Vector3<f64> {
+        let mut v = Vector3::zeros();
+        for ((z, o), qd) in frames.axis.iter().zip(&frames.origin).zip(qd) {
+            v += z.cross(&(frames.tip.p - o)) * *qd;
+        }
+        v
     }
 
     /// Geometric Jacobian of the cutter tip (base frame; linear rows first).
@@ -522,6 +537,23 @@ mod tests {
                     assert!((j[(k + 3, i)] - dr[k]).abs() < 1e-7, "ang {k},{i}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn tip_velocity_is_the_jacobians_linear_rows_times_the_rates() {
+        let m = WamModel::nominal();
+        let mut s = 5;
+        for _ in 0..50 {
+            let q = random_q(&m, &mut s);
+            let mut qd = random_q(&m, &mut s);
+            qd.iter_mut().for_each(|x| *x *= 0.3);
+            let fr = m.fk_frames(&q);
+            let j = WamModel::jacobian_from(&fr);
+            let want = j.fixed_rows::<3>(0) * nalgebra::SVector::<f64, N_JOINTS>::from(qd);
+            let got = WamModel::tip_velocity_from(&fr, &qd);
+            assert!((got - want).norm() < 1e-12, "{got} vs {want}");
+            assert!(want.norm() > 1e-3, "a motion that shows");
         }
     }
 

@@ -18,6 +18,7 @@ pub mod ik;
 pub mod jr3;
 pub mod kinematics;
 pub mod ports;
+pub mod trig;
 
 pub use hw::{ArmHardware, Refusal};
 pub use jr3::{Jr3Scaling, ToolMass};

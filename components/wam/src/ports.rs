@@ -56,8 +56,10 @@ pub struct ArmState {
     pub tip_p: Vector3<f64>,
     /// Sensor orientation in the base frame.
     pub sensor_r: Matrix3<f64>,
-    /// Geometric Jacobian of the tip.
-    pub jacobian: Jacobian,
+    /// Cutter tip linear velocity in the base frame (m/s): the linear rows of the tip's
+    /// geometric Jacobian at `q` times `qd` (the whole Jacobian is not sent: 336 bytes that
+    /// every receiver would copy, for the one product the controller uses).
+    pub tip_v: Vector3<f64>,
     /// The last joint command sent to the hardware (rad).
     pub q_cmd: Joints,
     /// The data are fresh and finite.
@@ -68,7 +70,8 @@ pub struct ArmState {
 
 impl ArmState {
     /// The state at measured joints `q` (velocities `qd`, last command `q_cmd`), its poses
-    /// and Jacobian from one forward-kinematics evaluation `fr` of the nominal model at `q`.
+    /// and tip velocity from one forward-kinematics evaluation `fr` of the nominal model at
+    /// `q`.
     pub fn from_frames(
         q: Joints,
         qd: Joints,
@@ -83,7 +86,7 @@ impl ArmState {
             tip_r: fr.tip.r,
             tip_p: fr.tip.p,
             sensor_r: fr.sensor.r,
-            jacobian: crate::kinematics::WamModel::jacobian_from(fr),
+            tip_v: crate::kinematics::WamModel::tip_velocity_from(fr, &qd),
             q_cmd,
             valid,
             enabled,
@@ -105,7 +108,7 @@ impl Default for ArmState {
             tip_r: Matrix3::identity(),
             tip_p: Vector3::zeros(),
             sensor_r: Matrix3::identity(),
-            jacobian: Jacobian::zeros(),
+            tip_v: Vector3::zeros(),
             q_cmd: [0.0; N_JOINTS],
             valid: false,
             enabled: false,
@@ -186,7 +189,11 @@ pub struct JointTarget {
     pub qd: Joints,
 }
 
-/// True when every element is finite.
+/// True when every element is finite. Branch-free: `v * 0.0` is `0.0` for a finite `v` and
+/// NaN for an infinite or NaN one, so the sum is zero exactly when all are finite (one
+/// multiply-add and no compare-and-branch per element: this runs on every input, every
+/// cycle).
+#[inline]
 pub fn all_finite(x: &[f64]) -> bool {
-    x.iter().all(|v| v.is_finite())
+    x.iter().fold(0.0, |acc, v| acc + v * 0.0) == 0.0
 }
