@@ -135,14 +135,40 @@ pub struct FkFrames {
 pub struct WamModel {
     dh: [DhParam; N_JOINTS],
     toolplate: DhParam,
-    /// `(sin alpha, cos alpha)` of the 7 rows and the toolplate.
-    twist: [(f64, f64); N_JOINTS + 1],
+    /// How the twist of each of the 7 rows and the toolplate enters the chain.
+    twist: [Twist; N_JOINTS + 1],
     /// `(sin, cos)` of the toolplate's fixed joint angle (its theta offset).
     toolplate_theta: (f64, f64),
     /// Joint limits (rad).
     pub limits: [JointLimit; N_JOINTS],
     /// Sensor and cutter.
     pub tool: ToolTransform,
+}
+
+/// A DH row's twist as the forward kinematics applies it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Twist {
+    /// `alpha = pi/2` (`FRAC_PI_2` exactly, as the WAM's nominal rows are): `sin = 1` and
+    /// `cos = 0` exactly (not the `6.1e-17` of `FRAC_PI_2.cos()`, the rounding of pi/2 to a
+    /// double), so the columns swap with a sign, without a multiplication.
+    PlusQuarter,
+    /// `alpha = -pi/2` exactly, likewise.
+    MinusQuarter,
+    /// Any other twist: `(sin alpha, cos alpha)`.
+    Any(f64, f64),
+}
+
+impl Twist {
+    fn of(alpha: f64) -> Self {
+        if alpha == core::f64::consts::FRAC_PI_2 {
+            Self::PlusQuarter
+        } else if alpha == -core::f64::consts::FRAC_PI_2 {
+            Self::MinusQuarter
+        } else {
+            let (s, c) = alpha.sin_cos();
+            Self::Any(s, c)
+        }
+    }
 }
 
 const fn dh(alpha_pi: f64, a: f64, d: f64) -> DhParam {
@@ -172,12 +198,12 @@ impl WamModel {
         limits: [JointLimit; N_JOINTS],
         tool: ToolTransform,
     ) -> Self {
-        let mut twist = [(0.0, 1.0); N_JOINTS + 1];
+        let mut twist = [Twist::Any(0.0, 1.0); N_JOINTS + 1];
         for (t, row) in twist
             .iter_mut()
             .zip(dh.iter().chain(core::iter::once(&toolplate)))
         {
-            *t = row.alpha.sin_cos();
+            *t = Twist::of(row.alpha);
         }
         Self {
             dh,
@@ -252,6 +278,7 @@ impl WamModel {
     }
 
     /// Forward kinematics with every frame needed for the Jacobian and the sensor.
+    #[inline]
     pub fn fk_frames(&self, q: &JointVector) -> FkFrames {
         self.fk_frames_trig(&self.joint_trig(q))
     }
@@ -299,8 +326,13 @@ impl WamModel {
             r,
             p: p + r.column(2) * self.tool.sensor_offset_m,
         };
+        // `sensor.r * ToolTransform::r_sensor_cutter()`, a rotation of pi about x: the
+        // second and third columns negated.
+        let mut tip_r = sensor.r;
+        tip_r.set_column(1, &-sensor.r.column(1));
+        tip_r.set_column(2, &-sensor.r.column(2));
         let tip = Pose {
-            r: sensor.r * ToolTransform::r_sensor_cutter(),
+            r: tip_r,
             p: sensor.p + sensor.r.column(2) * self.tool.tip_m,
         };
         FkFrames {
@@ -311,13 +343,16 @@ impl WamModel {
         }
     }
 
-    /// `(r, p) <- (r, p) * Rz(theta) Tz(d) Tx(a) Rx(alpha)`, by columns.
+    /// `(r, p) <- (r, p) * Rz(theta) Tz(d) Tx(a) Rx(alpha)`, by columns. The terms a zero
+    /// length or a quarter-turn twist make zero are not computed (the WAM's rows have at most
+    /// one of `a`, `d` and all twists of +-pi/2: half the multiplications of the general
+    /// row); the others are the general row's, in its order.
     #[inline(always)]
     fn chain(
         r: &mut Matrix3<f64>,
         p: &mut Vector3<f64>,
         row: &DhParam,
-        (sa, ca): (f64, f64),
+        twist: Twist,
         st: f64,
         ct: f64,
     ) {
@@ -326,9 +361,17 @@ impl WamModel {
         let c2 = r.column(2).into_owned();
         let n0 = c0 * ct + c1 * st;
         let n1 = c1 * ct - c0 * st;
-        *p += n0 * row.a + c2 * row.d;
-        let m1 = n1 * ca + c2 * sa;
-        let m2 = c2 * ca - n1 * sa;
+        match (row.a != 0.0, row.d != 0.0) {
+            (true, true) => *p += n0 * row.a + c2 * row.d,
+            (true, false) => *p += n0 * row.a,
+            (false, true) => *p += c2 * row.d,
+            (false, false) => {}
+        }
+        let (m1, m2) = match twist {
+            Twist::PlusQuarter => (c2, -n1),
+            Twist::MinusQuarter => (-c2, n1),
+            Twist::Any(sa, ca) => (n1 * ca + c2 * sa, c2 * ca - n1 * sa),
+        };
         r.set_column(0, &n0);
         r.set_column(1, &m1);
         r.set_column(2, &m2);
@@ -340,6 +383,7 @@ impl WamModel {
     }
 
     /// Geometric Jacobian of the cutter tip from already computed frames.
+    #[inline]
     pub fn jacobian_from(frames: &FkFrames) -> Jacobian {
         let mut j = Jacobian::zeros();
         for ((mut col, z), o) in j.column_iter_mut().zip(&frames.axis).zip(&frames.origin) {
@@ -352,6 +396,7 @@ impl WamModel {
     /// The cutter tip's linear velocity (base frame) at joint rates `qd` from already
     /// computed frames: the linear rows of [`WamModel::jacobian_from`] times `qd`, summed
     /// column by column in joint order.
+    #[inline]
     pub fn tip_velocity_from(frames: &FkFrames, qd: &JointVector) -> Vector3<f64> {
         let mut v = Vector3::zeros();
         for ((z, o), qd) in frames.axis.iter().zip(&frames.origin).zip(qd) {
@@ -538,6 +583,39 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_quarter_turn_rows_give_the_general_rows_fk_to_rounding() {
+        let m = WamModel::nominal();
+        assert!(
+            m.twist
+                .iter()
+                .all(|t| matches!(t, Twist::PlusQuarter | Twist::MinusQuarter)),
+            "the WAM's rows all twist by a quarter turn"
+        );
+        // The same model through the general row: sines and cosines of the twists.
+        let mut g = m;
+        for (t, row) in g.twist.iter_mut().zip(m.dh.iter().chain([&m.toolplate])) {
+            let (sa, ca) = row.alpha.sin_cos();
+            *t = Twist::Any(sa, ca);
+        }
+        let mut s = 11;
+        for _ in 0..200 {
+            let q = random_q(&m, &mut s);
+            let (a, b) = (m.fk_frames(&q), g.fk_frames(&q));
+            assert!((a.tip.p - b.tip.p).norm() < 1e-15);
+            assert!((a.tip.r - b.tip.r).norm() < 1e-15);
+            assert!((a.sensor.r - b.sensor.r).norm() < 1e-15);
+            for i in 0..N_JOINTS {
+                assert!((a.axis[i] - b.axis[i]).norm() < 1e-15);
+                assert!((a.origin[i] - b.origin[i]).norm() < 1e-15);
+            }
+        }
+        // The tip's rotation is the sensor's turned by pi about x.
+        let q = random_q(&m, &mut s);
+        let fr = m.fk_frames(&q);
+        assert!((fr.tip.r - fr.sensor.r * ToolTransform::r_sensor_cutter()).norm() < 1e-15);
     }
 
     #[test]
