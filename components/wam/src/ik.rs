@@ -13,12 +13,18 @@ pub fn rate_solve(
     qd_null: &JointVector,
     lambda: f64,
 ) -> Option<JointVector> {
-    let a: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
+    // J J^T + lambda^2 I by its lower triangle, the only part the Cholesky factorisation
+    // reads: a symmetric rank-1 update per column of J (147 products, not the 252 of the
+    // whole product, and no transposed copy of J).
+    let mut a = Matrix6::identity() * (lambda * lambda);
+    for col in j.column_iter() {
+        a.syger(1.0, &col, &col, 1.0);
+    }
     let qn = SVector::<f64, N_JOINTS>::from_column_slice(qd_null);
     let rhs = twist - j * qn;
     let chol = a.cholesky()?;
     let x = chol.solve(&rhs);
-    let qd = j.transpose() * x + qn;
+    let qd = j.tr_mul(&x) + qn;
     let mut out = [0.0; N_JOINTS];
     for (o, v) in out.iter_mut().zip(qd.iter()) {
         if !v.is_finite() {
@@ -67,4 +73,62 @@ pub fn solve(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The damped least-squares rates from the whole product `J J^T`: the definition.
+    fn reference(
+        j: &Jacobian,
+        twist: &Vector6<f64>,
+        qd_null: &JointVector,
+        lambda: f64,
+    ) -> Option<SVector<f64, N_JOINTS>> {
+        let a: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
+        let qn = SVector::<f64, N_JOINTS>::from_column_slice(qd_null);
+        let x = a.cholesky()?.solve(&(twist - j * qn));
+        Some(j.transpose() * x + qn)
+    }
+
+    #[test]
+    fn rate_solve_gives_the_damped_least_squares_rates() {
+        let m = WamModel::nominal();
+        let mut seed = 0x1234_5678_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            #[allow(clippy::cast_precision_loss)]
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            u * 2.0 - 1.0
+        };
+        for _ in 0..500 {
+            let q: JointVector = core::array::from_fn(|_| next() * 1.5);
+            let j = m.jacobian(&q);
+            let tw = Vector6::from_fn(|_, _| next() * 0.1);
+            let null: JointVector = core::array::from_fn(|_| next() * 0.2);
+            let lambda = 0.01 + next().abs() * 0.1;
+            let want = reference(&j, &tw, &null, lambda).unwrap();
+            let got = rate_solve(&j, &tw, &null, lambda).unwrap();
+            for (g, w) in got.iter().zip(want.iter()) {
+                assert!((g - w).abs() <= 1e-9 * (1.0 + w.abs()), "{g} vs {w}");
+            }
+        }
+    }
+
+    #[test]
+    fn rate_solve_refuses_what_cannot_be_factorised_or_is_not_finite() {
+        let tw = Vector6::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.0);
+        // No damping and a Jacobian of rank zero: J J^T is singular.
+        assert_eq!(
+            rate_solve(&Jacobian::zeros(), &tw, &[0.0; N_JOINTS], 0.0),
+            None
+        );
+        let j = WamModel::nominal().jacobian(&[0.1; N_JOINTS]);
+        let mut null = [0.0; N_JOINTS];
+        null[3] = f64::NAN;
+        assert_eq!(rate_solve(&j, &tw, &null, 0.01), None);
+    }
 }
