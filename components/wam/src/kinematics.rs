@@ -12,7 +12,7 @@
 //! `y_c = -y_s` (a rotation of pi about `x_s`).
 
 use core::f64::consts::PI;
-use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Number of joints of the WAM.
 pub const N_JOINTS: usize = 7;
@@ -385,12 +385,13 @@ impl WamModel {
     /// Geometric Jacobian of the cutter tip from already computed frames.
     #[inline]
     pub fn jacobian_from(frames: &FkFrames) -> Jacobian {
-        let mut j = Jacobian::zeros();
-        for ((mut col, z), o) in j.column_iter_mut().zip(&frames.axis).zip(&frames.origin) {
+        // Column by column into an array of columns (no zeroed matrix filled afterwards).
+        let mut cols = [[0.0; 6]; N_JOINTS];
+        for ((col, z), o) in cols.iter_mut().zip(&frames.axis).zip(&frames.origin) {
             let lin = z.cross(&(frames.tip.p - o));
-            col.copy_from(&Vector6::new(lin.x, lin.y, lin.z, z.x, z.y, z.z));
+            *col = [lin.x, lin.y, lin.z, z.x, z.y, z.z];
         }
-        j
+        Jacobian::from(cols)
     }
 
     /// The cutter tip's linear velocity (base frame) at joint rates `qd` from already
