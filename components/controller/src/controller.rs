@@ -43,12 +43,13 @@ kernel::ports! {
 /// The force law's gains, from the parameters, with the speed limit along `z_c` for a cut
 /// at `vx` (m/s along `x_c`): the force loop's own authority plus what the steepest slope it
 /// must follow needs at that speed.
-fn gains(p: &ControllerParams, vx: f64) -> ForceGains {
+/// `slope` is [`max_slope`] of `p` (kept by the controller: a tangent per cycle fewer).
+fn gains(p: &ControllerParams, vx: f64, slope: f64) -> ForceGains {
     ForceGains {
         kp: p.force_kp,
         ki: p.force_ki,
         integral_limit: p.integral_limit,
-        max_speed: normal_speed_limit(p, vx),
+        max_speed: p.max_normal_speed + vx.abs() * slope,
         ff_stiffness: p.ff_stiffness,
     }
 }
@@ -262,6 +263,8 @@ pub struct HybridController {
     last_clamp: Option<(u8, f64)>,
     pose_limited: Option<(f64, f64)>,
     tlm: CycleTlm,
+    /// [`max_slope`] of `p`, kept up to date by `set_param`.
+    max_slope: f64,
 }
 
 /// The arm state's joints are finite. Its tip pose and Jacobian are the arm driver's
@@ -336,6 +339,7 @@ impl HybridController {
             last_clamp: None,
             pose_limited: None,
             tlm: CycleTlm::default(),
+            max_slope: max_slope(&p),
         }
     }
 
@@ -602,7 +606,7 @@ impl HybridController {
     /// (0 none, 1 the measured contact path, 2 registration's plate normal), clamped to
     /// MAX_SURFACE_SLOPE_DEG.
     fn surface_slope(&self) -> (f64, u8) {
-        let m = max_slope(&self.p);
+        let m = self.max_slope;
         if self.corr.normal_valid {
             let r = self.r_mat();
             let n = &self.corr.normal_base;
@@ -694,9 +698,9 @@ impl HybridController {
                 }
                 let (fd, fd_rate) = self.profile.at(ctx.now().as_secs_f64());
                 v.x = self.commanded_vx();
-                let st = self
-                    .force
-                    .step(&gains(&p, v.x), fd - fn_, fd_rate, PERIOD_S);
+                let st =
+                    self.force
+                        .step(&gains(&p, v.x, self.max_slope), fd - fn_, fd_rate, PERIOD_S);
                 self.tlm.integral_term = st.integral_term;
                 // The surface's slope fed forward: the force loop corrects what is left.
                 let (slope, source) = self.surface_slope();
@@ -1072,6 +1076,7 @@ impl Component for HybridController {
 
     fn set_param(&mut self, ctx: &mut Ctx<'_, Self>, p: ControllerParam) -> Result<(), CmdStatus> {
         self.p.apply(p);
+        self.max_slope = max_slope(&self.p);
         if let ControllerParam::FixtureHalfWidth(w) = p {
             if w.to_bits() != self.half_width.to_bits() {
                 ctx.event(ControllerEvent::FixtureSet { half_width_m: w });

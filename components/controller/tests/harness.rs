@@ -442,6 +442,17 @@ fn the_surface_slope_is_fed_forward_and_the_speed_limit_follows_the_cut_speed() 
     assert!((tw.v.z + 0.03 * a.tan()).abs() < 2e-4, "{tw:?}");
     assert_eq!(r.h.tlm_last(ControllerTlm::SlopeSource), 2);
     assert!((r.h.tlm_last(ControllerTlm::SurfaceSlope) - a.tan()).abs() < 1e-6);
+    // A lower steepest slope (a parameter) clamps the 18 deg plate's to it.
+    assert_eq!(
+        r.h.set_param(ControllerParam::MaxSurfaceSlopeDeg(10.0)),
+        CmdStatus::Ok
+    );
+    r.run(10);
+    let clamped = r.h.tlm_last(ControllerTlm::SurfaceSlope);
+    assert!(
+        (clamped - 10f64.to_radians().tan()).abs() < 1e-12,
+        "{clamped}"
+    );
     // Off by parameter: no feed-forward.
     assert_eq!(
         r.h.set_param(ControllerParam::SlopeFeedForward(false)),
