@@ -474,6 +474,19 @@ proptest! {
     }
 
     #[test]
+    fn a_telemetry_entrys_computed_length_is_its_encodings(
+        id in any::<u32>(),
+        t in time(),
+        value in tlm_value(),
+    ) {
+        // What the telemetry service splits packets by, against what postcard writes.
+        let e = TlmEntry { id, time: t, value };
+        let n = postcard::to_allocvec(&e).unwrap().len();
+        prop_assert_eq!(e.encoded_len(), n);
+        prop_assert!(n <= TlmEntry::MAX_ENCODED);
+    }
+
+    #[test]
     fn decoding_in_place_over_another_packet_gives_the_packet_alone(p in packet(), before in packet()) {
         // `decode_from` reuses the packet it fills (a telemetry body's entries are
         // overwritten in place): whatever it held before leaves no trace.

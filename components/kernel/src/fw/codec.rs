@@ -152,6 +152,56 @@ impl Writer<'_> {
     }
 }
 
+/// The length of `v`'s varint encoding (1 to 10 bytes).
+// At most 64 significant bits: the count fits any integer type.
+#[allow(clippy::cast_possible_truncation)]
+#[inline(always)]
+const fn varint_len(v: u64) -> usize {
+    (64 - (v | 1).leading_zeros() as usize).div_ceil(7)
+}
+
+/// The length of a zig-zag varint.
+#[inline(always)]
+const fn zigzag_len(v: i64) -> usize {
+    varint_len(((v << 1) ^ (v >> 63)) as u64)
+}
+
+/// The length of a time as [`Writer::time`] writes it.
+#[inline(always)]
+const fn time_len(t: &Time) -> usize {
+    1 + varint_len(t.seconds as u64) + varint_len(t.micros as u64)
+}
+
+/// The length of a scalar as [`Writer::raw`] writes it (its tag included).
+// As in `Writer::raw`: the bits hold the scalar in their low bits.
+#[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+#[inline(always)]
+const fn raw_len(ty: ValueType, b: u64) -> usize {
+    1 + match ty {
+        ValueType::Bool | ValueType::U8 | ValueType::I8 => 1,
+        ValueType::U16 => varint_len(b & 0xffff),
+        ValueType::U32 => varint_len(b & 0xffff_ffff),
+        ValueType::U64 => varint_len(b),
+        ValueType::I16 => zigzag_len(b as i16 as i64),
+        ValueType::I32 => zigzag_len(b as i32 as i64),
+        ValueType::I64 => zigzag_len(b as i64),
+        ValueType::F32 => 4,
+        ValueType::F64 => 8,
+    }
+}
+
+/// The length of one telemetry entry's encoding, computed without writing it (what the
+/// telemetry service splits packets by): the same bytes [`encode`] writes for it, and
+/// postcard.
+pub fn tlm_entry_len(e: &TlmEntry) -> usize {
+    let (tys, bits) = e.value.raw();
+    let mut n = varint_len(u64::from(e.id)) + time_len(&e.time) + varint_len(tys.len() as u64);
+    for (&ty, &b) in tys.iter().zip(bits) {
+        n += raw_len(ty, b);
+    }
+    n
+}
+
 /// The variant index serde gives a packet kind (its position, not its header value).
 const fn kind_index(k: PacketKind) -> u8 {
     match k {

@@ -93,6 +93,12 @@ impl TlmEntry {
     /// The longest postcard encoding of one entry: id and time as varints, then the
     /// value's length and each scalar's tag and bytes (a `u64` varint is the longest).
     pub const MAX_ENCODED: usize = 5 + (1 + 5 + 5) + 1 + crate::tlm::MAX_TLM_SCALARS * (1 + 10);
+
+    /// The length of this entry's encoding in a packet (at most [`Self::MAX_ENCODED`]),
+    /// computed without encoding it.
+    pub fn encoded_len(&self) -> usize {
+        crate::codec::tlm_entry_len(self)
+    }
 }
 
 /// A packet of telemetry values.

@@ -115,9 +115,8 @@ impl TelemetryService for TlmChan {
                 value: s.value,
             };
             // Large (structured) values can make 24 entries longer than a packet: split by
-            // encoded size too.
-            let mut tmp = [0u8; MAX_ENTRY_BYTES];
-            let size = postcard::to_slice(&entry, &mut tmp).map_or(MAX_ENTRY_BYTES, |b| b.len());
+            // encoded size too (computed, not encoded).
+            let size = entry.encoded_len().min(MAX_ENTRY_BYTES);
             if pkt.entries.len() == MAX_TLM_ENTRIES || bytes + size > ENTRY_BUDGET {
                 self.flush(out, core::mem::take(&mut pkt));
                 bytes = 0;
