@@ -258,6 +258,9 @@ pub struct SecureDownlink {
     /// Fault events seen: (global event id, count).
     pub faults: heapless::Vec<(u32, u32), MAX_FAULT_KINDS>,
     scratch: FrameBuf,
+    /// The packet each frame from the framer is decoded into, in place (made at start-up,
+    /// taken and put back around each use: a pointer moves, not a 4 KB packet).
+    rx: Option<Box<Packet>>,
     dictionary_hash: u32,
     /// When the dictionary hash was last written (µs).
     hash_sent_us: Option<u64>,
@@ -302,6 +305,15 @@ impl SecureDownlink {
             drops: [0; 4],
             faults: heapless::Vec::new(),
             scratch: FrameBuf::new(),
+            rx: Some(Box::new(Packet::new(
+                0,
+                kernel::Time::default(),
+                Body::Response(kernel::bus::CmdResponse {
+                    opcode: 0,
+                    seq: 0,
+                    status: kernel::CmdStatus::Ok,
+                }),
+            ))),
             dictionary_hash: 0,
             hash_sent_us: None,
         }
@@ -415,7 +427,13 @@ impl SecureDownlink {
 
     /// Input: one packet from the framer.
     pub fn on_frame(&mut self, ctx: &mut Ctx<'_, Self>, _port: PortNum, f: &Frame) {
-        match Packet::decode(f) {
+        // Always there (put back below); without it the frame goes as a response would.
+        let Some(mut rx) = self.rx.take() else {
+            self.push_hi(ctx, f);
+            self.pump(ctx);
+            return;
+        };
+        match rx.decode_from(f).map(|()| &*rx) {
             Ok(Packet {
                 body: Body::Event(e),
                 ..
@@ -430,9 +448,10 @@ impl SecureDownlink {
                 }
                 self.push_hi(ctx, f);
             }
-            Ok(p) if p.header.kind == PacketKind::Telemetry => self.on_tlm(ctx, f, &p),
+            Ok(p) if p.header.kind == PacketKind::Telemetry => self.on_tlm(ctx, f, p),
             _ => self.push_hi(ctx, f),
         }
+        self.rx = Some(rx);
         // Send now what the budget allows (a response goes down in the slot it was made).
         self.pump(ctx);
     }
