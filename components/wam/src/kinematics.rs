@@ -442,8 +442,10 @@ pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
         );
     let s = v.norm();
     let c = 0.5 * (r.trace() - 1.0);
-    let theta = s.atan2(c);
     if s > 1e-6 {
+        // The angle only here: near the identity (the IK's pose error every cycle) no
+        // arctangent is taken.
+        let theta = s.atan2(c);
         v * (theta / s)
     } else if c > 0.0 {
         // Near the identity: theta ~ s, v ~ axis * theta.
