@@ -265,6 +265,8 @@ pub struct HybridController {
     tlm: CycleTlm,
     /// [`max_slope`] of `p`, kept up to date by `set_param`.
     max_slope: f64,
+    /// The force profile now (desired force, its rate), from the start of the cycle.
+    fd_now: (f64, f64),
 }
 
 /// The arm state's joints are finite. Its tip pose and Jacobian are the arm driver's
@@ -340,6 +342,7 @@ impl HybridController {
             pose_limited: None,
             tlm: CycleTlm::default(),
             max_slope: max_slope(&p),
+            fd_now: (0.0, 0.0),
         }
     }
 
@@ -696,7 +699,7 @@ impl HybridController {
                     self.set_mode(ctx, Mode::Hold, Cause::CutComplete);
                     return (v, w);
                 }
-                let (fd, fd_rate) = self.profile.at(ctx.now().as_secs_f64());
+                let (fd, fd_rate) = self.fd_now;
                 v.x = self.commanded_vx();
                 let st =
                     self.force
@@ -900,7 +903,9 @@ impl Component for HybridController {
         }
         let fn_ = self.wrench.f.z;
         let ft = (self.wrench.f.x * self.wrench.f.x + self.wrench.f.y * self.wrench.f.y).sqrt();
-        let fd = self.profile.at(ctx.now().as_secs_f64()).0;
+        // The desired force and its rate, once a cycle (the twist uses them too).
+        self.fd_now = self.profile.at(ctx.now().as_secs_f64());
+        let fd = self.fd_now.0;
         self.tlm.fd = fd;
         if !w_ok && matches!(self.mode, Mode::Approach | Mode::Cutting) {
             self.set_mode(ctx, Mode::Hold, Cause::WrenchInvalid);

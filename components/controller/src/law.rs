@@ -35,7 +35,7 @@ impl ForceProfile {
             return (self.mean_n, 0.0);
         }
         let w = 2.0 * PI / self.period_s;
-        let (s, c) = (w * (t_s - self.t0_s)).sin_cos();
+        let (s, c) = wam::trig::sin_cos(w * (t_s - self.t0_s));
         (self.mean_n + self.amplitude_n * s, self.amplitude_n * w * c)
     }
 }

@@ -1,5 +1,5 @@
-//! Sine and cosine together for the forward kinematics: the seven joint angles of every FK
-//! evaluation, twice per control cycle. The C library's `sincos` is about 110 instructions a
+//! Sine and cosine together for the control cycle: the seven joint angles of every FK
+//! evaluation (twice a cycle) and the phase of the controller's force profile. The C library's `sincos` is about 110 instructions a
 //! call (argument checks, a reduction for any size, table lookups); joint angles lie within a
 //! few radians, where a two-part Cody-Waite reduction by pi/2 and Taylor polynomials of the
 //! reduced angle (at most pi/4) reach within an ulp or two of it in about a third of that,
@@ -37,8 +37,8 @@ const C12: f64 = 1.0 / 479_001_600.0;
 const C14: f64 = -1.0 / 87_178_291_200.0;
 const C16: f64 = 1.0 / 20_922_789_888_000.0;
 
-/// `(sin x, cos x)`, within 2 ulp of the exact values for `|x| <= 1e6`; the C library's
-/// `sin_cos` otherwise.
+/// `(sin x, cos x)` for `|x| <= 1e6`, within 2.5e-16 of the C library's values (within 2
+/// ulp over the joints' range); the C library's `sin_cos` beyond.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     // NaN fails the comparison too.
@@ -102,6 +102,23 @@ mod tests {
         }
         assert!(worst_abs <= 2.5e-16, "absolute error {worst_abs}");
         assert!(worst_ulp <= 2.0, "{worst_ulp} ulp");
+    }
+
+    #[test]
+    fn holds_for_large_arguments_up_to_the_fast_limit() {
+        // The phase of a force profile grows with the time: up to 1e6 rad, log-spaced.
+        let n = 200_000;
+        for i in 0..=n {
+            let x = 8.0 * (MAX_FAST / 8.0).powf(f64::from(i) / f64::from(n));
+            for x in [x, -x] {
+                let (s, c) = sin_cos(x);
+                let (s0, c0) = x.sin_cos();
+                assert!(
+                    (s - s0).abs() <= 2.5e-16 && (c - c0).abs() <= 2.5e-16,
+                    "x = {x}"
+                );
+            }
+        }
     }
 
     #[test]
