@@ -442,6 +442,17 @@ fn the_surface_slope_is_fed_forward_and_the_speed_limit_follows_the_cut_speed() 
     assert!((tw.v.z + 0.03 * a.tan()).abs() < 2e-4, "{tw:?}");
     assert_eq!(r.h.tlm_last(ControllerTlm::SlopeSource), 2);
     assert!((r.h.tlm_last(ControllerTlm::SurfaceSlope) - a.tan()).abs() < 1e-6);
+    // A lower steepest slope (a parameter) clamps the 18 deg plate's to it.
+    assert_eq!(
+        r.h.set_param(ControllerParam::MaxSurfaceSlopeDeg(10.0)),
+        CmdStatus::Ok
+    );
+    r.run(10);
+    let clamped = r.h.tlm_last(ControllerTlm::SurfaceSlope);
+    assert!(
+        (clamped - 10f64.to_radians().tan()).abs() < 1e-12,
+        "{clamped}"
+    );
     // Off by parameter: no feed-forward.
     assert_eq!(
         r.h.set_param(ControllerParam::SlopeFeedForward(false)),
@@ -505,11 +516,12 @@ fn a_stalled_tip_with_rising_normal_force_is_a_dig_in() {
     // A tip that moves as commanded is no stall, whatever the force.
     let mut r = Rig::new();
     r.cutting(0.01);
-    let j = r.arm.jacobian;
+    let j = WamModel::nominal().jacobian(&r.arm.q);
     let jv = j.fixed_rows::<3>(0).into_owned();
     let pinv = jv.pseudo_inverse(1e-12).unwrap();
     let qd = pinv * (r.arm.tip_r.column(0) * 0.01);
     r.arm.qd.copy_from_slice(qd.as_slice());
+    r.arm.tip_v = jv * qd;
     r.wrench = wrench(0.0, 9.0);
     r.run(1000);
     assert_eq!(r.mode(), Mode::Cutting);

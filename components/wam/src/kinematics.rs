@@ -12,7 +12,7 @@
 //! `y_c = -y_s` (a rotation of pi about `x_s`).
 
 use core::f64::consts::PI;
-use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Number of joints of the WAM.
 pub const N_JOINTS: usize = 7;
@@ -135,12 +135,40 @@ pub struct FkFrames {
 pub struct WamModel {
     dh: [DhParam; N_JOINTS],
     toolplate: DhParam,
-    /// `(sin alpha, cos alpha)` of the 7 rows and the toolplate.
-    twist: [(f64, f64); N_JOINTS + 1],
+    /// How the twist of each of the 7 rows and the toolplate enters the chain.
+    twist: [Twist; N_JOINTS + 1],
+    /// `(sin, cos)` of the toolplate's fixed joint angle (its theta offset).
+    toolplate_theta: (f64, f64),
     /// Joint limits (rad).
     pub limits: [JointLimit; N_JOINTS],
     /// Sensor and cutter.
     pub tool: ToolTransform,
+}
+
+/// A DH row's twist as the forward kinematics applies it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Twist {
+    /// `alpha = pi/2` (`FRAC_PI_2` exactly, as the WAM's nominal rows are): `sin = 1` and
+    /// `cos = 0` exactly (not the `6.1e-17` of `FRAC_PI_2.cos()`, the rounding of pi/2 to a
+    /// double), so the columns swap with a sign, without a multiplication.
+    PlusQuarter,
+    /// `alpha = -pi/2` exactly, likewise.
+    MinusQuarter,
+    /// Any other twist: `(sin alpha, cos alpha)`.
+    Any(f64, f64),
+}
+
+impl Twist {
+    fn of(alpha: f64) -> Self {
+        if alpha == core::f64::consts::FRAC_PI_2 {
+            Self::PlusQuarter
+        } else if alpha == -core::f64::consts::FRAC_PI_2 {
+            Self::MinusQuarter
+        } else {
+            let (s, c) = alpha.sin_cos();
+            Self::Any(s, c)
+        }
+    }
 }
 
 const fn dh(alpha_pi: f64, a: f64, d: f64) -> DhParam {
@@ -170,17 +198,18 @@ impl WamModel {
         limits: [JointLimit; N_JOINTS],
         tool: ToolTransform,
     ) -> Self {
-        let mut twist = [(0.0, 1.0); N_JOINTS + 1];
+        let mut twist = [Twist::Any(0.0, 1.0); N_JOINTS + 1];
         for (t, row) in twist
             .iter_mut()
             .zip(dh.iter().chain(core::iter::once(&toolplate)))
         {
-            *t = row.alpha.sin_cos();
+            *t = Twist::of(row.alpha);
         }
         Self {
             dh,
             toolplate,
             twist,
+            toolplate_theta: toolplate.theta_offset.sin_cos(),
             limits,
             tool,
         }
@@ -249,16 +278,18 @@ impl WamModel {
     }
 
     /// Forward kinematics with every frame needed for the Jacobian and the sensor.
+    #[inline]
     pub fn fk_frames(&self, q: &JointVector) -> FkFrames {
         self.fk_frames_trig(&self.joint_trig(q))
     }
 
     /// `(sin, cos)` of every joint angle plus its offset, as [`WamModel::fk_frames_trig`]
-    /// takes them.
+    /// takes them ([`crate::trig::sin_cos`]: within 2 ulp of the C library's, a third of
+    /// its cost).
     pub fn joint_trig(&self, q: &JointVector) -> [(f64, f64); N_JOINTS] {
         let mut t = [(0.0, 1.0); N_JOINTS];
         for ((t, q), row) in t.iter_mut().zip(q).zip(&self.dh) {
-            *t = (q + row.theta_offset).sin_cos();
+            *t = crate::trig::sin_cos(q + row.theta_offset);
         }
         t
     }
@@ -282,7 +313,7 @@ impl WamModel {
             *o = p;
             Self::chain(&mut r, &mut p, row, tw, st, ct);
         }
-        let (st, ct) = self.toolplate.theta_offset.sin_cos();
+        let (st, ct) = self.toolplate_theta;
         Self::chain(
             &mut r,
             &mut p,
@@ -295,8 +326,13 @@ impl WamModel {
             r,
             p: p + r.column(2) * self.tool.sensor_offset_m,
         };
+        // `sensor.r * ToolTransform::r_sensor_cutter()`, a rotation of pi about x: the
+        // second and third columns negated.
+        let mut tip_r = sensor.r;
+        tip_r.set_column(1, &-sensor.r.column(1));
+        tip_r.set_column(2, &-sensor.r.column(2));
         let tip = Pose {
-            r: sensor.r * ToolTransform::r_sensor_cutter(),
+            r: tip_r,
             p: sensor.p + sensor.r.column(2) * self.tool.tip_m,
         };
         FkFrames {
@@ -307,13 +343,16 @@ impl WamModel {
         }
     }
 
-    /// `(r, p) <- (r, p) * Rz(theta) Tz(d) Tx(a) Rx(alpha)`, by columns.
+    /// `(r, p) <- (r, p) * Rz(theta) Tz(d) Tx(a) Rx(alpha)`, by columns. The terms a zero
+    /// length or a quarter-turn twist make zero are not computed (the WAM's rows have at most
+    /// one of `a`, `d` and all twists of +-pi/2: half the multiplications of the general
+    /// row); the others are the general row's, in its order.
     #[inline(always)]
     fn chain(
         r: &mut Matrix3<f64>,
         p: &mut Vector3<f64>,
         row: &DhParam,
-        (sa, ca): (f64, f64),
+        twist: Twist,
         st: f64,
         ct: f64,
     ) {
@@ -322,9 +361,17 @@ impl WamModel {
         let c2 = r.column(2).into_owned();
         let n0 = c0 * ct + c1 * st;
         let n1 = c1 * ct - c0 * st;
-        *p += n0 * row.a + c2 * row.d;
-        let m1 = n1 * ca + c2 * sa;
-        let m2 = c2 * ca - n1 * sa;
+        match (row.a != 0.0, row.d != 0.0) {
+            (true, true) => *p += n0 * row.a + c2 * row.d,
+            (true, false) => *p += n0 * row.a,
+            (false, true) => *p += c2 * row.d,
+            (false, false) => {}
+        }
+        let (m1, m2) = match twist {
+            Twist::PlusQuarter => (c2, -n1),
+            Twist::MinusQuarter => (-c2, n1),
+            Twist::Any(sa, ca) => (n1 * ca + c2 * sa, c2 * ca - n1 * sa),
+        };
         r.set_column(0, &n0);
         r.set_column(1, &m1);
         r.set_column(2, &m2);
@@ -336,13 +383,27 @@ impl WamModel {
     }
 
     /// Geometric Jacobian of the cutter tip from already computed frames.
+    #[inline]
     pub fn jacobian_from(frames: &FkFrames) -> Jacobian {
-        let mut j = Jacobian::zeros();
-        for ((mut col, z), o) in j.column_iter_mut().zip(&frames.axis).zip(&frames.origin) {
+        // Column by column into an array of columns (no zeroed matrix filled afterwards).
+        let mut cols = [[0.0; 6]; N_JOINTS];
+        for ((col, z), o) in cols.iter_mut().zip(&frames.axis).zip(&frames.origin) {
             let lin = z.cross(&(frames.tip.p - o));
-            col.copy_from(&Vector6::new(lin.x, lin.y, lin.z, z.x, z.y, z.z));
+            *col = [lin.x, lin.y, lin.z, z.x, z.y, z.z];
         }
-        j
+        Jacobian::from(cols)
+    }
+
+    /// The cutter tip's linear velocity (base frame) at joint rates `qd` from already
+    /// computed frames: the linear rows of [`WamModel::jacobian_from`] times `qd`, summed
+    /// column by column in joint order.
+    #[inline]
+    pub fn tip_velocity_from(frames: &FkFrames, qd: &JointVector) -> Vector3<f64> {
+        let mut v = Vector3::zeros();
+        for ((z, o), qd) in frames.axis.iter().zip(&frames.origin).zip(qd) {
+            v += z.cross(&(frames.tip.p - o)) * *qd;
+        }
+        v
     }
 
     /// Geometric Jacobian of the cutter tip (base frame; linear rows first).
@@ -381,8 +442,10 @@ pub fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
         );
     let s = v.norm();
     let c = 0.5 * (r.trace() - 1.0);
-    let theta = s.atan2(c);
     if s > 1e-6 {
+        // The angle only here: near the identity (the IK's pose error every cycle) no
+        // arctangent is taken.
+        let theta = s.atan2(c);
         v * (theta / s)
     } else if c > 0.0 {
         // Near the identity: theta ~ s, v ~ axis * theta.
@@ -522,6 +585,56 @@ mod tests {
                     assert!((j[(k + 3, i)] - dr[k]).abs() < 1e-7, "ang {k},{i}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_quarter_turn_rows_give_the_general_rows_fk_to_rounding() {
+        let m = WamModel::nominal();
+        assert!(
+            m.twist
+                .iter()
+                .all(|t| matches!(t, Twist::PlusQuarter | Twist::MinusQuarter)),
+            "the WAM's rows all twist by a quarter turn"
+        );
+        // The same model through the general row: sines and cosines of the twists.
+        let mut g = m;
+        for (t, row) in g.twist.iter_mut().zip(m.dh.iter().chain([&m.toolplate])) {
+            let (sa, ca) = row.alpha.sin_cos();
+            *t = Twist::Any(sa, ca);
+        }
+        let mut s = 11;
+        for _ in 0..200 {
+            let q = random_q(&m, &mut s);
+            let (a, b) = (m.fk_frames(&q), g.fk_frames(&q));
+            assert!((a.tip.p - b.tip.p).norm() < 1e-15);
+            assert!((a.tip.r - b.tip.r).norm() < 1e-15);
+            assert!((a.sensor.r - b.sensor.r).norm() < 1e-15);
+            for i in 0..N_JOINTS {
+                assert!((a.axis[i] - b.axis[i]).norm() < 1e-15);
+                assert!((a.origin[i] - b.origin[i]).norm() < 1e-15);
+            }
+        }
+        // The tip's rotation is the sensor's turned by pi about x.
+        let q = random_q(&m, &mut s);
+        let fr = m.fk_frames(&q);
+        assert!((fr.tip.r - fr.sensor.r * ToolTransform::r_sensor_cutter()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn tip_velocity_is_the_jacobians_linear_rows_times_the_rates() {
+        let m = WamModel::nominal();
+        let mut s = 5;
+        for _ in 0..50 {
+            let q = random_q(&m, &mut s);
+            let mut qd = random_q(&m, &mut s);
+            qd.iter_mut().for_each(|x| *x *= 0.3);
+            let fr = m.fk_frames(&q);
+            let j = WamModel::jacobian_from(&fr);
+            let want = j.fixed_rows::<3>(0) * nalgebra::SVector::<f64, N_JOINTS>::from(qd);
+            let got = WamModel::tip_velocity_from(&fr, &qd);
+            assert!((got - want).norm() < 1e-12, "{got} vs {want}");
+            assert!(want.norm() > 1e-3, "a motion that shows");
         }
     }
 
