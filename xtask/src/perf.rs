@@ -161,7 +161,8 @@ struct Counts {
 }
 
 fn counts(p: &Profile) -> Counts {
-    let in_deployment = |caller: &str| caller.contains("topology::flight::Flight<H>::");
+    // The deployment's own code: `Flight<H>` and its rate groups' views (`FlightGroupN<H>`).
+    let in_deployment = |caller: &str| caller.contains("topology::flight::Flight");
     // The deployment's tick, called from the test bed: the largest of its variants (one
     // may call the other).
     let tick = ["tick", "tick_traced"]

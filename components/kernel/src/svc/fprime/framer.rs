@@ -16,8 +16,10 @@ use crate::component::{Component, ComponentKind, Ctx, PortNum};
 use crate::defs::{NoCommands, NoParams};
 use crate::packet::TlmPacket;
 
-/// Frames the framer holds for the transport; one more is dropped and counted.
-pub const TX_DEPTH: usize = 16;
+/// Frames the framer holds for the transport; one more is dropped and counted. Sized for
+/// one cycle of its rate group at its busiest: a telemetry packing (which reaches it from
+/// the 10 Hz group all at once) and the events of the 1 kHz group's last 10 ms together.
+pub const TX_DEPTH: usize = 64;
 
 crate::events! {
     /// Events of the F Prime framer.
