@@ -2,7 +2,8 @@
 //! the 1 kHz group slip when all groups share one thread (the lockstep `tick`), and does
 //! not when each group runs on its own thread (`run_threaded`). A priority the OS refuses
 //! leaves the group at normal scheduling and raises the rate-group service's WARNING_LO.
-//! No group's cycle allocates on its thread. One test binary, so that no other test
+//! No group's cycle allocates on its thread; pinning and memory locking take effect or
+//! say why not. One test binary, so that no other test
 //! competes for the cores while it measures.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -320,4 +321,50 @@ fn no_cycle_allocates_on_its_groups_thread() {
         0,
         "allocations inside the groups' cycles"
     );
+}
+
+#[test]
+fn pinning_and_memory_locking_take_effect_or_say_why_not() {
+    let mut d = two_rates(Duration::ZERO);
+    let rt = RtConfig {
+        cpus: vec![0],
+        lock_memory: true,
+        ..RtConfig::default()
+    };
+    // On the 1 kHz group's thread, during its cycles: the CPUs it may run on.
+    let mut seen: Option<Vec<usize>> = None;
+    let mut on_fast = |_: &mut TwoRatesGroup0<'_>, phase: Phase, _k: u64| {
+        if phase == Phase::Before && seen.is_none() {
+            // SAFETY: a zeroed set filled by the kernel for the calling thread.
+            let cpus = unsafe {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                assert_eq!(
+                    libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+                    0
+                );
+                (0..libc::CPU_SETSIZE as usize)
+                    .filter(|&c| libc::CPU_ISSET(c, &set))
+                    .collect()
+            };
+            seen = Some(cpus);
+        }
+    };
+    let mut hooks = TwoRatesHooks {
+        g0: Some(&mut on_fast),
+        ..TwoRatesHooks::default()
+    };
+    let report = d.run_threaded(&rt, Time::zero(TimeBase::Wall), 100, &mut hooks);
+    let fast = &report.groups[0];
+    match fast.cpu_error {
+        None => {
+            assert_eq!(fast.cpu, Some(0));
+            assert_eq!(seen.as_deref(), Some(&[0][..]), "pinned to CPU 0 only");
+        }
+        Some(e) => assert_ne!(e, 0, "a refusal carries the OS error"),
+    }
+    // Locked, or the OS's reason why not (a memlock limit): never silently nothing.
+    match report.memory_locked {
+        Ok(locked) => assert!(locked),
+        Err(e) => assert_ne!(e, 0),
+    }
 }
