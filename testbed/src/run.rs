@@ -349,9 +349,18 @@ fn uplink_segment(topo: &mut impl UplinkSink, g: &mut InProcessGround, s: &Segme
     }
 }
 
-/// Running figures kept while stepping (no allocation per tick).
+/// Running figures kept while stepping (no allocation per tick): the 1 kHz group's
+/// against the truth, and the registration's estimate (apart: in real time each is
+/// sampled on its own group's thread).
 #[derive(Clone, Debug, Default)]
 struct Stats {
+    control: ControlStats,
+    est: EstimateStats,
+}
+
+/// The 1 kHz group's figures, sampled every 10 ms.
+#[derive(Clone, Debug, Default)]
+struct ControlStats {
     force_sq: f64,
     true_force_sq: f64,
     force_n: u64,
@@ -361,8 +370,46 @@ struct Stats {
     beta_abs: Vec<f32>,
     /// The controller's cut distance at each 10 ms (m).
     cut: Vec<f64>,
-    /// Sum, sum of squares and count of the estimate at each 10 ms once it exists.
-    est: (f64, f64, u64),
+}
+
+impl ControlStats {
+    /// One sample: the truth, and the controller's cut distance, mode, force error and
+    /// desired force.
+    fn sample(
+        &mut self,
+        truth: &sim::Truth,
+        cut: Option<Value>,
+        mode: Option<Value>,
+        ferr: Option<Value>,
+        desired: Option<Value>,
+    ) {
+        self.alpha_abs.push(truth.alpha_deg.abs() as f32);
+        self.beta_abs.push(truth.beta_deg.abs() as f32);
+        self.cut.push(cut.map_or(0.0, |v| v.as_f64()));
+        if mode == Some(Value::U8(controller::Mode::Cutting as u8)) {
+            if let (Some(e), Some(d)) = (ferr, desired) {
+                self.force_sq += e.as_f64().powi(2);
+                self.true_force_sq += (truth.normal_force_n - d.as_f64()).powi(2);
+                self.force_n += 1;
+            }
+        }
+    }
+}
+
+/// Sum, sum of squares and count of the estimate at each 10 ms once it exists.
+#[derive(Clone, Copy, Debug, Default)]
+struct EstimateStats(f64, f64, u64);
+
+impl EstimateStats {
+    /// One sample of the estimate, if there is one.
+    fn add(&mut self, alpha_deg: Option<Value>) {
+        if let Some(a) = alpha_deg {
+            let a = a.as_f64();
+            self.0 += a;
+            self.1 += a * a;
+            self.2 += 1;
+        }
+    }
 }
 
 /// A closed-loop run of the flight deployment on the simulated hardware.
@@ -563,10 +610,13 @@ impl FlightRun {
         };
         let n_rec = (seconds * 100.0) as usize + 2;
         let stats = Stats {
-            alpha_abs: Vec::with_capacity(n_rec),
-            beta_abs: Vec::with_capacity(n_rec),
-            cut: Vec::with_capacity(n_rec),
-            ..Stats::default()
+            control: ControlStats {
+                alpha_abs: Vec::with_capacity(n_rec),
+                beta_abs: Vec::with_capacity(n_rec),
+                cut: Vec::with_capacity(n_rec),
+                ..ControlStats::default()
+            },
+            est: EstimateStats::default(),
         };
         let mut feeder = Feeder::new(&sc, options.link_lead_s, options.segment_s, &feeder_link);
         feeder.run_end_us = end_us;
@@ -666,24 +716,10 @@ impl FlightRun {
 
     fn record(&mut self, us: u64) {
         let truth = self.truth();
-        self.stats.alpha_abs.push(truth.alpha_deg.abs() as f32);
-        self.stats.beta_abs.push(truth.beta_deg.abs() as f32);
-        let cut = self.slot(self.cut_slot).map_or(0.0, |v| v.as_f64());
-        self.stats.cut.push(cut);
-        if let Some(a) = self.slot(self.alpha_slot) {
-            let a = a.as_f64();
-            self.stats.est.0 += a;
-            self.stats.est.1 += a * a;
-            self.stats.est.2 += 1;
-        }
-        let cutting = self.slot(self.mode_slot) == Some(Value::U8(controller::Mode::Cutting as u8));
-        if cutting {
-            if let (Some(e), Some(d)) = (self.slot(self.ferr_slot), self.slot(self.desired_slot)) {
-                self.stats.force_sq += e.as_f64().powi(2);
-                self.stats.true_force_sq += (truth.normal_force_n - d.as_f64()).powi(2);
-                self.stats.force_n += 1;
-            }
-        }
+        let (cut, mode) = (self.slot(self.cut_slot), self.slot(self.mode_slot));
+        let (ferr, desired) = (self.slot(self.ferr_slot), self.slot(self.desired_slot));
+        self.stats.control.sample(&truth, cut, mode, ferr, desired);
+        self.stats.est.add(self.slot(self.alpha_slot));
         if let Some((w, every)) = &mut self.csv {
             if us % *every == 0 {
                 let _ = write!(w, "{}", us as f64 * 1e-6);
@@ -763,31 +799,20 @@ impl FlightRun {
         let io = std::sync::Mutex::new((self.transport.take(), self.gds.take()));
         let lock = || io.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let Self { feeder, stats, .. } = self;
-        let Stats {
-            force_sq,
-            true_force_sq,
-            force_n,
-            alpha_abs,
-            beta_abs,
-            cut,
-            est,
-        } = stats;
+        let Stats { control, est } = stats;
         let mut g0 = |v: &mut FlightGroup0<'_, SimHardware>, phase: Phase, k: u64| {
             if phase != Phase::After || k % 10 != 0 {
                 return;
             }
             let truth = v.hw.comp.hardware().truth();
-            alpha_abs.push(truth.alpha_deg.abs() as f32);
-            beta_abs.push(truth.beta_deg.abs() as f32);
             let slots = v.ctrl.telemetry();
-            cut.push(scalar(slots, cut_id).map_or(0.0, |x| x.as_f64()));
-            if scalar(slots, mode_id) == Some(Value::U8(controller::Mode::Cutting as u8)) {
-                if let (Some(e), Some(d)) = (scalar(slots, ferr_id), scalar(slots, desired_id)) {
-                    *force_sq += e.as_f64().powi(2);
-                    *true_force_sq += (truth.normal_force_n - d.as_f64()).powi(2);
-                    *force_n += 1;
-                }
-            }
+            control.sample(
+                &truth,
+                scalar(slots, cut_id),
+                scalar(slots, mode_id),
+                scalar(slots, ferr_id),
+                scalar(slots, desired_id),
+            );
         };
         let mut g1 = |v: &mut FlightGroup1<'_, SimHardware>, phase: Phase, k: u64| {
             let now = start.add_micros(k.saturating_mul(period));
@@ -813,12 +838,7 @@ impl FlightRun {
                     }
                 }
                 Phase::After => {
-                    if let Some(a) = scalar(v.reg.telemetry(), alpha_id) {
-                        let a = a.as_f64();
-                        est.0 += a;
-                        est.1 += a * a;
-                        est.2 += 1;
-                    }
+                    est.add(scalar(v.reg.telemetry(), alpha_id));
                     let mut io = lock();
                     let (transport, gds) = &mut *io;
                     while let Some(f) = v.fp_framer.comp.pop_frame() {
@@ -860,13 +880,7 @@ impl FlightRun {
             .groups
             .first()
             .map(|g| g.driver.clone())
-            .unwrap_or_else(|| {
-                kernel::svc::driver::run(
-                    kernel::svc::driver::DriverConfig::new(std::time::Duration::from_millis(1)),
-                    0,
-                    |_| {},
-                )
-            });
+            .unwrap_or_default();
         RealtimeRun {
             fast,
             cycles: self.topo.group_stats().to_vec(),
@@ -996,12 +1010,13 @@ impl FlightRun {
                     .skip(a)
                     .fold(0.0f64, |m, &x| m.max(f64::from(x)))
             };
-            m(&self.stats.alpha_abs).max(m(&self.stats.beta_abs))
+            m(&self.stats.control.alpha_abs).max(m(&self.stats.control.beta_abs))
         };
         let cut_at = |i: usize| {
             self.stats
+                .control
                 .cut
-                .get(i.min(self.stats.cut.len().saturating_sub(1)))
+                .get(i.min(self.stats.control.cut.len().saturating_sub(1)))
                 .copied()
                 .unwrap_or(0.0)
         };
@@ -1033,13 +1048,14 @@ impl FlightRun {
         let from = (last10 * 100.0).round() as usize;
         let max_last10 = self
             .stats
+            .control
             .alpha_abs
             .iter()
             .skip(from)
             .fold(0.0f64, |m, &a| m.max(f64::from(a)));
         let rms = |sq: f64| {
-            if self.stats.force_n > 0 {
-                (sq / self.stats.force_n as f64).sqrt()
+            if self.stats.control.force_n > 0 {
+                (sq / self.stats.control.force_n as f64).sqrt()
             } else {
                 f64::NAN
             }
@@ -1053,7 +1069,7 @@ impl FlightRun {
         let est = self.topo.reg.comp.last_estimate();
         let alpha = self.tlm("reg.ALPHA_E_DEG").map(|v| v.as_f64());
         let wall = self.wall_s.max(1e-9);
-        let (sum, sq, n) = self.stats.est;
+        let EstimateStats(sum, sq, n) = self.stats.est;
         let mean = if n > 0 { Some(sum / n as f64) } else { None };
         let std = mean.map(|m| (sq / n as f64 - m * m).max(0.0).sqrt());
         let path = self.commanded_path_m();
@@ -1090,8 +1106,8 @@ impl FlightRun {
             "final_true_misalignment_deg": truth.alpha_deg,
             "final_true_beta_deg": truth.beta_deg,
             "max_abs_true_misalignment_last_10s_deg": max_last10,
-            "force_rms_error_n": rms(self.stats.force_sq),
-            "true_force_rms_error_n": rms(self.stats.true_force_sq),
+            "force_rms_error_n": rms(self.stats.control.force_sq),
+            "true_force_rms_error_n": rms(self.stats.control.true_force_sq),
             "cut_distance_m": self.tlm("ctrl.CUT_DISTANCE").map(|v| v.as_f64()),
             "commanded_path_m": self.commanded_path_m(),
             "cut_fraction": cut_fraction,

@@ -144,11 +144,6 @@ impl<T> Latest<T> {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-
-    /// Always 0: a latest-value cell replaces, it never refuses.
-    pub fn dropped(&self) -> u32 {
-        0
-    }
 }
 
 /// One rate group's telemetry slots as last published, for the telemetry service's group.
@@ -203,7 +198,7 @@ impl Snapshot {
 /// reports the whole deployment's).
 #[derive(Debug, Default)]
 pub struct SharedDrops {
-    c: [AtomicU32; 8],
+    c: [AtomicU32; 5],
     version: AtomicU32,
 }
 
@@ -213,18 +208,14 @@ impl SharedDrops {
         Self::default()
     }
 
-    /// Publishes the group's counters (`d`: its own drops; `queues`: its bus queues'
-    /// overflows, events, responses, parameter updates); a change moves the version.
-    pub fn publish(&self, d: &DropCounters, queues: [u32; 3]) {
+    /// Publishes the group's counters; a change moves the version.
+    pub fn publish(&self, d: &DropCounters) {
         let v = [
             d.outbox,
             d.unconnected,
             d.async_queue,
             d.throttled,
             d.routing_bound,
-            queues[0],
-            queues[1],
-            queues[2],
         ];
         if self
             .c
@@ -245,20 +236,17 @@ impl SharedDrops {
         self.version.load(Ordering::Acquire)
     }
 
-    /// The counters last published, and the bus queues' overflows.
-    pub fn load(&self) -> (DropCounters, u32) {
-        let v: [u32; 8] =
-            core::array::from_fn(|i| self.c.get(i).map_or(0, |a| a.load(Ordering::Relaxed)));
-        (
-            DropCounters {
-                outbox: v[0],
-                unconnected: v[1],
-                async_queue: v[2],
-                throttled: v[3],
-                routing_bound: v[4],
-            },
-            v[5].saturating_add(v[6]).saturating_add(v[7]),
-        )
+    /// The counters last published.
+    pub fn load(&self) -> DropCounters {
+        let [outbox, unconnected, async_queue, throttled, routing_bound] =
+            self.c.each_ref().map(|a| a.load(Ordering::Relaxed));
+        DropCounters {
+            outbox,
+            unconnected,
+            async_queue,
+            throttled,
+            routing_bound,
+        }
     }
 }
 

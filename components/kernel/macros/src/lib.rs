@@ -1351,11 +1351,7 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     self.settle();
                     #publish
                     if let ::core::option::Option::Some(d) = self.x.drops.get(#g) {
-                        d.publish(&self.bus.drops, [
-                            self.bus.events.dropped(),
-                            self.bus.responses.dropped(),
-                            self.bus.params.dropped(),
-                        ]);
+                        d.publish(&self.bus.drops);
                     }
                 }
 
@@ -1366,8 +1362,9 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                 }
 
                 /// Delivers what crossed into the group since its last cycle (bounded by
-                /// each channel's depth), routing it, and refreshes the other groups' drop
-                /// counters on its bus. True if anything arrived.
+                /// each channel's depth), each item routed as it is delivered, and
+                /// refreshes the other groups' drop counters on its bus. True if anything
+                /// arrived.
                 #[allow(unused_mut)]
                 pub fn drain(&mut self) -> bool {
                     let mut got = false;
@@ -1383,19 +1380,12 @@ fn expand(t: &Topology) -> syn::Result<Tokens> {
                     if version != self.bus.remote_version {
                         self.bus.remote_version = version;
                         let mut remote = #kernel::bus::DropCounters::default();
-                        let mut remote_q = 0u32;
                         #(
                             if let ::core::option::Option::Some(d) = self.x.drops.get(#others) {
-                                let (d, q) = d.load();
-                                remote = remote.plus(&d);
-                                remote_q = remote_q.saturating_add(q);
+                                remote = remote.plus(&d.load());
                             }
                         )*
                         self.bus.remote = remote;
-                        self.bus.remote_queues = remote_q;
-                    }
-                    if got {
-                        self.propagate();
                     }
                     got
                 }

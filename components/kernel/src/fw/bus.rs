@@ -123,8 +123,6 @@ pub struct Bus {
     /// The other rate groups' drops (sum), as they last published them (each group has
     /// its own bus; the topology refreshes this at the start of each cycle).
     pub remote: DropCounters,
-    /// The other rate groups' bus-queue overflows (events, responses, parameter updates).
-    pub remote_queues: u32,
     /// The sum of the other groups' drop-counter versions when `remote` was last summed.
     pub remote_version: u32,
     /// Counts every message, event, response and parameter update put anywhere for

@@ -103,6 +103,19 @@ impl DriverStats {
     }
 }
 
+impl Default for DriverStats {
+    /// Nothing run.
+    fn default() -> Self {
+        Self {
+            ticks: 0,
+            slips: 0,
+            elapsed: Duration::ZERO,
+            histogram: Box::new([0; BUCKETS]),
+            max_late_ns: 0,
+        }
+    }
+}
+
 /// Runs `tick(k)` for `ticks` ticks at the configured period, `k` counting the slots
 /// since the start (so a slip shows as a gap in `k`). Returns what it achieved.
 pub fn run(cfg: DriverConfig, ticks: u64, tick: impl FnMut(u64)) -> DriverStats {
@@ -121,9 +134,12 @@ pub fn run_from(
         .unwrap_or(u64::MAX)
         .max(1);
     let spin = u64::try_from(cfg.spin.as_nanos()).unwrap_or(0);
-    let mut histogram = Box::new([0u32; BUCKETS]);
-    let mut slips = 0u64;
-    let mut max_late_ns = 0u64;
+    let DriverStats {
+        mut histogram,
+        mut slips,
+        mut max_late_ns,
+        ..
+    } = DriverStats::default();
     let (mut first_woke, mut last_woke) = (None, start);
     let mut slot = 0u64;
     for i in 0..ticks {
